@@ -3,7 +3,8 @@ PY      := .venv/bin/python
 MPIRUN  := OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 mpirun -n 2
 PYTEST  := $(PY) -m pytest -q
 
-.PHONY: setup demo test test-serial test-mpi lint clean bench-turek bench-work-precision
+.PHONY: setup demo test test-serial test-mpi lint clean bench-turek bench-turek-periodic \
+	bench-work-precision
 
 setup:
 	@bash scripts/setup.sh
@@ -21,8 +22,12 @@ test-serial: setup
 test-mpi: setup
 	$(MPIRUN) $(PYTEST) tests/mpi
 
-bench-turek: setup
-	.venv/bin/fsi-contact bench turek --levels 0 1 -o results/bench/turek.md
+bench-turek: setup          # the steady cases, minutes
+	.venv/bin/fsi-contact bench turek --levels 0 1 -o results/bench/turek
+
+bench-turek-periodic: setup # CFD3, CSM3, FSI2, FSI3 to their end times: hours (README)
+	.venv/bin/fsi-contact bench turek --cases cfd3 csm3 fsi2 fsi3 --levels 0 1 \
+		-o results/bench/turek-periodic
 
 bench-work-precision: setup
 	.venv/bin/fsi-contact bench work-precision -o results/bench/work-precision

@@ -61,20 +61,44 @@ def _parser() -> argparse.ArgumentParser:
                     metavar="FILE.csv")
     sp = sub.add_parser("bench", help="benchmarks against published values (slow)")
     sp.add_argument("suite", choices=["turek", "work-precision"],
-                    help="turek: Turek-Hron CFD1, CSM1, FSI1; work-precision: run time "
-                         "against error, in time and in space")
+                    help="turek: Turek-Hron CFD1-3, CSM1-3, FSI1-3 against the published "
+                         "values; work-precision: run time against error, in time and space")
+    sp.add_argument("--cases", nargs="+", metavar="CASE",
+                    choices=["cfd1", "cfd2", "cfd3", "csm1", "csm2", "csm3", "fsi1", "fsi2",
+                             "fsi3"],
+                    help="turek: cases (default: the steady ones, cfd1 cfd2 csm1 csm2 fsi1; "
+                         "cfd3 csm3 fsi2 fsi3 are periodic and long)")
     sp.add_argument("--levels", type=int, nargs="+", default=[0, 1],
                     help="turek: mesh refinement levels (default: 0 1)")
+    sp.add_argument("--dt", type=float, nargs="+", metavar="SECONDS",
+                    help="turek, periodic cases: fixed BDF steps, one run per value")
+    sp.add_argument("--rtol", type=float, nargs="+",
+                    help="turek, periodic cases: adaptive BDF tolerances, one run per value "
+                         "(with neither --dt nor --rtol: each config's own time settings)")
+    sp.add_argument("--end", type=float, metavar="SECONDS",
+                    help="turek, periodic cases: end time (default: each config's)")
+    sp.add_argument("--window", type=float, metavar="SECONDS",
+                    help="turek, periodic cases: seconds analysed at the end of each run "
+                         "(default: 3; CSM3: 4)")
+    sp.add_argument("--tolerance", type=float, default=0.01,
+                    help="turek: largest drift of the periods' amplitude and mean, relative "
+                         "to the amplitude, still called periodic (default: 0.01)")
+    sp.add_argument("--ranks", type=int, default=1,
+                    help="turek: MPI ranks of each run (mpirun -n RANKS; default 1)")
+    sp.add_argument("--rerun", action="store_true",
+                    help="turek: run again the runs that did not finish (default: keep them)")
     sp.add_argument("--scenes", nargs="+", choices=["seed", "csm3", "fsi1", "seed_undamped"],
                     help="work-precision: scenes (default: all)")
     sp.add_argument("--quick", action="store_true",
                     help="work-precision: a short smoke run of the machinery")
     sp.add_argument("--no-space", action="store_true", help="work-precision: time only")
-    sp.add_argument("--limit", type=float, default=7200.0, metavar="SECONDS",
-                    help="work-precision: wall-time limit of each run")
-    sp.add_argument("-o", "--output", metavar="PATH",
-                    help="turek: also write the table here; work-precision: the folder "
-                         "(default results/bench/work-precision)")
+    sp.add_argument("--limit", type=float, metavar="SECONDS",
+                    help="wall-time limit of each run (default: work-precision 7200, "
+                         "turek 21600)")
+    sp.add_argument("-o", "--output", metavar="DIR",
+                    help="the benchmark's folder (default results/bench/turek or "
+                         "results/bench/work-precision); runs go to DIR/runs/<case>/<run>, "
+                         "a run already there is read, not run again")
     return p
 
 
@@ -85,18 +109,26 @@ def cmd_bench(args) -> int:
         from . import workprecision
 
         out = Path(args.output or "results/bench/work-precision")
-        md = workprecision.benchmark(out, args.scenes, args.quick, args.limit,
+        md = workprecision.benchmark(out, args.scenes, args.quick, args.limit or 7200.0,
                                      space=not args.no_space, say=lambda line: say(line))
         say(f"wrote {md}")
         return 0
     from . import bench
 
-    configs = Path(__file__).resolve().parents[1] / "configs"
-    table = bench.turek(configs, tuple(args.levels), say=lambda line: say(line))
-    say("", table)
-    if args.output and _rank() == 0:
-        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.output).write_text(table + "\n")
+    plan = bench.Plan(cases=tuple(args.cases or bench.STEADY), levels=tuple(args.levels),
+                      dts=tuple(args.dt or ()), rtols=tuple(args.rtol or ()), end=args.end,
+                      window=args.window, tolerance=args.tolerance,
+                      limit_s=args.limit or 6 * 3600.0, ranks=args.ranks, rerun=args.rerun)
+    plan.check()
+    if args.output and args.output.endswith(".md"):
+        raise config.ConfigError(f"-o {args.output}: bench turek writes a folder (turek.md, "
+                                 "turek.csv, figures, runs/); give a folder")
+    if _rank() != 0:                # each run is its own process (--ranks for MPI runs)
+        return 0
+    out = Path(args.output or "results/bench/turek")
+    command = " ".join(["fsi-contact", *sys.argv[1:]])
+    md = bench.benchmark(out, plan, command, say=lambda line: say(line))
+    say(f"wrote {md}")
     return 0
 
 

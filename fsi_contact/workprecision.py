@@ -19,6 +19,7 @@ import csv
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -178,6 +179,22 @@ def end_qois(names: tuple[str, ...]):
     return qois
 
 
+def _published(case: str) -> dict[str, float]:
+    """The published values (bench.TUREK_HRON, the one table of them) under this module's
+    quantity names."""
+    from .bench import TUREK_HRON
+
+    out = {}
+    for name, pub in TUREK_HRON[case].values.items():
+        if not pub.periodic:
+            out[name] = pub.value
+            continue
+        short = name.split("_")[0]
+        out |= {f"{short}_mean_m": pub.value, f"{short}_amplitude_m": pub.amplitude,
+                f"{short}_frequency_Hz": pub.frequency}
+    return out
+
+
 def scenes(quick: bool = False) -> dict[str, Scene]:
     series = ("output.series=true", "output.fields=false")
     seed_base = ("output.interval=5", "output.tables=true", *series)
@@ -203,9 +220,7 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
                   + [adaptive(r) for r in (1e-2, 1e-3, 1e-4, 1e-5)]),
             adaptive(1e-6, "reference"),
             tuple(level(n, adaptive(1e-5)) for n in range(3)),
-            published={"ux_mean_m": -14.305e-3, "ux_amplitude_m": 14.305e-3,
-                       "ux_frequency_Hz": 1.0995, "uy_mean_m": -63.607e-3,
-                       "uy_amplitude_m": 65.160e-3, "uy_frequency_Hz": 1.0995},
+            published=_published("csm3"),
             note="Turek-Hron CSM3, the flag under gravity from rest to t = 10 s; mean, "
                  "amplitude and frequency over the last 3 periods; reference: adaptive "
                  "rtol = 1e-6."),
@@ -216,8 +231,7 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
                   + [adaptive(r) for r in (1e-2, 1e-3, 1e-4)]),
             adaptive(1e-6, "reference"),
             tuple(steady_level(n, "turek_hron_fsi1.yaml") for n in range(3)),
-            published={"ux_A_m": 0.0227e-3, "uy_A_m": 0.8209e-3, "drag_N_per_m": 14.295,
-                       "lift_N_per_m": 0.7638},
+            published=_published("fsi1"),
             note="Turek-Hron FSI1 from rest, the inflow ramped up over 1 s, to t = 3 s; "
                  "reference: adaptive rtol = 1e-6; in space: the steady problem (no time "
                  "error at all)."),
@@ -261,9 +275,46 @@ class Record:
     folder: Path | None = None
 
 
-def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print) -> Record:
-    folder = root / "runs" / scene.name / case.label.replace(" ", "_").replace("=", "")
+def child_environment() -> dict[str, str]:
+    """The environment for a run in its own process: this package first on the path, and
+    without the variables of an enclosing mpirun (a child that inherits them takes itself
+    for a rank of that job and aborts in MPI_Init)."""
+    keep = ("OMPI_ALLOW_RUN_AS_ROOT", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM")
+    env = {k: v for k, v in os.environ.items()
+           if k in keep or not k.startswith(("OMPI_", "PMIX_", "PRTE_", "ORTE_"))}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    return env
+
+
+def run_folder(root: Path, scene: Scene, case: Case) -> Path:
+    return root / "runs" / scene.name / case.label.replace(" ", "_").replace("=", "")
+
+
+def progress_from_files(rec: Record) -> None:
+    """Unknowns, steps and Newton iterations of a run that did not finish (no summary.json),
+    from its log.txt and solver.csv: what it did up to where it stopped."""
+    folder = rec.folder
+    log = folder / "log.txt"
+    if log.is_file():
+        found = re.findall(r"(\d+) unknowns", log.read_text())
+        rec.unknowns = int(found[-1]) if found else 0
+    if (folder / "solver.csv").is_file():
+        t = read_table(folder / "solver.csv")
+        if t:
+            ok = t["accepted"] == 1
+            rec.steps, rec.rejected = int(ok.sum()), int((~ok).sum())
+            rec.newton = int(np.nansum(t["newton_iterations"][ok]))
+
+
+def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print,
+             launcher: tuple[str, ...] = (), rerun: bool = False) -> Record:
+    """Run one case in its own process (`launcher` in front, e.g. mpirun -n 2), in its own
+    folder; a folder with a benchmark.json is a case already run: read, not run again
+    (unless it did not finish and `rerun`)."""
+    folder = run_folder(root, scene, case)
     done = folder / "benchmark.json"
+    if done.is_file() and rerun and json.loads(done.read_text())["status"] != "finished":
+        done.unlink()
     if done.is_file():
         data = json.loads(done.read_text())
         rec = Record(scene.name, case, data["status"], data["message"], data["unknowns"],
@@ -273,21 +324,27 @@ def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print) ->
         if rec.status == "finished":
             rec.qois = scene.qois(folder)      # the extraction may have changed since
         return rec
-    cmd = [sys.executable, "-m", "fsi_contact.cli", "run",
+    cmd = [*launcher, sys.executable, "-m", "fsi_contact.cli", "run",
            str(CONFIGS / (case.config or scene.config)), "-o", str(folder), "--overwrite"]
     for o in ((*scene.base, *case.overrides) if case.config is None else case.overrides):
         cmd += ["--set", o]
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     t0 = time.perf_counter()
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s, env=env)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s,
+                           env=child_environment())
         status = "finished" if p.returncode == 0 else "failed"
         message = (p.stderr.strip().splitlines() or [""])[-1] if p.returncode else ""
     except subprocess.TimeoutExpired:
         status, message = "timeout", f"wall-time limit of {limit_s:g} s"
+    except KeyboardInterrupt:          # keep what the run wrote, say so, then stop
+        _write_record(Record(scene.name, case, "interrupted", "interrupted by the user",
+                             seconds_process=time.perf_counter() - t0, folder=folder), done)
+        raise
     wall = time.perf_counter() - t0
     rec = Record(scene.name, case, status, message, seconds_process=wall, folder=folder)
     summary = folder / "summary.json"
+    if status != "finished":
+        progress_from_files(rec)
     if status == "finished" and summary.is_file():
         s = json.loads(summary.read_text())
         rec.unknowns, rec.steps, rec.rejected = s["unknowns"], s["steps"], s.get("rejected", 0)
@@ -299,10 +356,14 @@ def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print) ->
             rec.status, rec.message = "failed", f"quantities: {e}"
     say(f"  {scene.name:5s} {case.label:24s} {rec.status:8s} {wall:7.1f} s  "
         f"{rec.steps} steps {rec.message}")
-    folder.mkdir(parents=True, exist_ok=True)
-    done.write_text(json.dumps({**rec.__dict__, "case": case.__dict__, "folder": str(folder)},
-                               indent=1, default=float) + "\n")
+    _write_record(rec, done)
     return rec
+
+
+def _write_record(rec: Record, done: Path) -> None:
+    done.parent.mkdir(parents=True, exist_ok=True)
+    done.write_text(json.dumps({**rec.__dict__, "case": rec.case.__dict__,
+                                "folder": str(rec.folder)}, indent=1, default=float) + "\n")
 
 
 # ------------------------------------------------------------------------- analysis

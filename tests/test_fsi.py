@@ -11,6 +11,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi_contact import config
+from fsi_contact.bench import TUREK_HRON
 from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
@@ -156,14 +157,17 @@ def test_a_run_that_cannot_converge_stops_and_says_where(tmp_path):
     assert len((tmp_path / "quantities.csv").read_text().splitlines()) == 2   # header, t = 0
 
 
-# Published values: FEATFLOW / Turek & Hron (2006). Tolerances are stated for these coarse
-# meshes (refinement 0); `make bench-turek` shows the values converge under refinement.
-BENCHMARKS = {
-    "turek_hron_cfd1": {"drag_N_per_m": (14.29, 0.005), "lift_N_per_m": (1.119, 0.02)},
-    "turek_hron_csm1": {"ux_A_m": (-7.187e-3, 0.02), "uy_A_m": (-66.10e-3, 0.01)},
-    "turek_hron_fsi1": {"ux_A_m": (0.0227e-3, 0.02), "uy_A_m": (0.8209e-3, 0.01),
-                        "drag_N_per_m": (14.295, 0.005), "lift_N_per_m": (0.7638, 0.02)},
+# Published values: bench.TUREK_HRON (Turek & Hron 2006 / FEATFLOW). Tolerances are stated
+# for these coarse meshes (refinement 0); `make bench-turek` shows the values converge under
+# refinement.
+TOLERANCES = {
+    "turek_hron_cfd1": {"drag_N_per_m": 0.005, "lift_N_per_m": 0.02},
+    "turek_hron_csm1": {"ux_A_m": 0.02, "uy_A_m": 0.01},
+    "turek_hron_fsi1": {"ux_A_m": 0.02, "uy_A_m": 0.01, "drag_N_per_m": 0.005,
+                        "lift_N_per_m": 0.02},
 }
+BENCHMARKS = {case: {n: (TUREK_HRON[case.removeprefix("turek_hron_")].values[n].value, tol)
+                     for n, tol in tols.items()} for case, tols in TOLERANCES.items()}
 
 
 @pytest.mark.parametrize("case, overrides", [(c, []) for c in sorted(BENCHMARKS)] + [
@@ -188,3 +192,44 @@ def test_options_change_cost_not_answers(option):
     tol = 1e-2 if "winslow" in option else 1e-6
     for name in ("ux_al_mid_m", "ux_pl_mid_m", "force_x_al_N_per_m"):
         assert runs[1].quantities[name] == pytest.approx(runs[0].quantities[name], rel=tol)
+
+
+# A short FSI3 start on a coarse mesh (12,076 unknowns), the smooth ramp squeezed into 0.1 s so
+# that ten steps of 10 ms reach the full inflow (Re 200): the fluid (SUPG), the flag and the
+# mesh motion all act. Drag and lift at every step as computed by this code (the physics of
+# commit b397c99, serial) with
+#   fsi-contact run configs/turek_hron_fsi3.yaml -o OUT --set mesh.size_bulk=0.08 \
+#     --set mesh.size_interface=0.016 --set time.dt=0.01 --set time.end=0.1 \
+#     --set output.interval=0.1 --set output.series=true \
+#     --set boundary.inflow_mean_velocity.ramp_time=0.1          (OUT/series.csv)
+# Measured spread: fresh Jacobian every iteration against the kept one 8e-9 (lift), 2e-10
+# (drag); 2 ranks against 1: 4e-12. Tolerance 1e-6 relative, 100x the largest spread.
+FSI3_START_OVERRIDES = ["mesh.size_bulk=0.08", "mesh.size_interface=0.016", "time.dt=0.01",
+                        "time.end=0.1", "output.interval=0.1", "output.series=true",
+                        "output.fields=false", "output.tables=false",
+                        "boundary.inflow_mean_velocity.ramp_time=0.1"]
+FSI3_START = [  # t (s), drag (N/m), lift (N/m)
+    (0.01, 144.7766704, -0.1882260617),
+    (0.02, 557.9095038, -0.7150161208),
+    (0.03, 803.7937503, -1.411764893),
+    (0.04, 990.6524305, -2.078945516),
+    (0.05, 1109.344754, -2.560498694),
+    (0.06, 1140.53449, -3.104008824),
+    (0.07, 1084.218778, -3.658693367),
+    (0.08, 951.3458306, -4.246143327),
+    (0.09, 752.9867146, -4.87567821),
+    (0.10, 502.9152459, -5.271241739),
+]
+
+
+def test_a_short_fsi3_start_gives_the_stored_drag_and_lift():
+    cfg = config.load(CONFIGS / "turek_hron_fsi3.yaml", FSI3_START_OVERRIDES)
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    assert sim.problem.W.dofmap.index_map.size_global == 12076
+    got = [(r["t_s"], r["drag_N_per_m"], r["lift_N_per_m"]) for r in sim.step_series]
+    assert len(got) == len(FSI3_START)
+    for (t, drag, lift), (t_ref, drag_ref, lift_ref) in zip(got, FSI3_START, strict=True):
+        assert t == pytest.approx(t_ref, abs=1e-12)
+        assert drag == pytest.approx(drag_ref, rel=1e-6), t
+        assert lift == pytest.approx(lift_ref, rel=1e-6), t

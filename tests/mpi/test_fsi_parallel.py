@@ -16,6 +16,10 @@ from ..conftest import CONFIGS
     # the same steps
     ("seed_new", ["contact.method=none", "time.end=0.02", "output.interval=0.01",
                   "time.adaptive=true", "time.rtol=1e-4", "time.dt=0.0005"]),
+    # the start of FSI3 (tests/test_fsi.py), three steps: SUPG, flag and mesh motion
+    ("turek_hron_fsi3", ["mesh.size_bulk=0.08", "mesh.size_interface=0.016", "time.dt=0.01",
+                         "time.end=0.03", "output.interval=0.03", "output.series=true",
+                         "boundary.inflow_mean_velocity.ramp_time=0.1"]),
 ])
 def test_two_ranks_give_the_serial_quantities(case, overrides):
     cfg = config.load(CONFIGS / f"{case}.yaml", overrides)
@@ -27,7 +31,9 @@ def test_two_ranks_give_the_serial_quantities(case, overrides):
         assert world.sm.mesh.topology.index_map(2).size_local < world.sm.counts().cells
     assert len(world.series) == len(serial.series) >= 1
     assert world.steps == serial.steps and world.rejected == serial.rejected
-    for row_w, row_s in zip(world.series, serial.series, strict=True):
+    assert len(world.step_series) == len(serial.step_series)
+    for row_w, row_s in zip(world.series + world.step_series,
+                            serial.series + serial.step_series, strict=True):
         assert row_w.keys() == row_s.keys()
         for name in row_w:
             assert row_w[name] == pytest.approx(row_s[name], rel=1e-8, abs=1e-14), name
