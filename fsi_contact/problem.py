@@ -287,11 +287,17 @@ class Problem:
             self.A.axpy(1.0, self.A_mirror_P, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
             self.mask_free = self._free_rows_mask()
         if self.a_mesh is not None:
-            self.A_mesh = fem_petsc.create_matrix(self.a_mesh)
+            mesh_pattern = fem_petsc.create_matrix(self.a_mesh)
+            mesh_pattern.assemble()
             self.b_mesh = fem_petsc.create_vector(self.L_mesh)
-            self._assemble_mesh_jacobian()
             # the union pattern, once: later additions never allocate
-            self.A.axpy(1.0, self.A_mesh, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            self.A.axpy(1.0, mesh_pattern, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+            mesh_pattern.destroy()
+            # the mesh rows in a matrix of J's own pattern: adding them to J is then a plain
+            # axpy of the value arrays (SAME_NONZERO_PATTERN) instead of a row-by-row
+            # insertion (SUBSET: 27 against 2.4 ms per Jacobian on FSI3 level 0)
+            self.A_mesh = self.A.duplicate(copy=False)
+            self._assemble_mesh_jacobian()
         self.A.zeroEntries()
 
     def _assemble_mesh_jacobian(self):
@@ -391,7 +397,7 @@ class Problem:
         if self.a_mesh is not None:
             if not self.mesh_jacobian_is_constant:
                 self._assemble_mesh_jacobian()
-            A.axpy(1.0, self.A_mesh, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+            A.axpy(1.0, self.A_mesh, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         if self.contact is not None:   # + (dF/dw_m) P: the opposite side's displacement
             t1 = time.perf_counter()
             Am = self.A_mirror
