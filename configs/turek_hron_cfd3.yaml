@@ -13,4 +13,4 @@ time: {scheme: bdf2, end: 10.0, dt: 0.005}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}
-output: {interval: 0.5}
+output: {interval: 0.05, series: true, tables: false}   # series: every step, for the periodic analysis

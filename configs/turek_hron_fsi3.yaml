@@ -2,7 +2,9 @@
 # rho_s = 1e3, mu_s = 2e6 (E = 5.6e6), nu_s = 0.4; rho_f = 1e3, nu_f = 1e-3; U_mean = 2,
 # smooth start over 2 s.
 # Reference (2006): u_x(A) = -2.69e-3 +- 2.53e-3 [10.9 Hz], u_y(A) = 1.48e-3 +- 34.38e-3 [5.3 Hz],
-# drag 457.3 +- 22.66, lift 2.22 +- 149.78 (N/m).
+# drag 457.3 +- 22.66, lift 2.22 +- 149.78 (N/m); refined (Turek et al. 2010, FEATFLOW level 4,
+# dt 0.25 ms): -2.88e-3 +- 2.72e-3 [10.93], 1.47e-3 +- 34.99e-3 [5.46], 460.5 +- 27.74,
+# 2.50 +- 153.91. `fsi-contact bench turek --cases fsi3` analyses the last 3 s (series.csv).
 scene: turek_hron_fsi
 materials:
   fluid: {density: 1000.0, viscosity: 1.0}
@@ -14,4 +16,4 @@ time: {scheme: bdf2, end: 10.0, dt: 0.001}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}
-output: {interval: 0.005}
+output: {interval: 0.05, series: true, tables: false}   # series: every step, for the periodic analysis

@@ -58,6 +58,7 @@ class Benchmark:
     source: str
     window: float | None = None          # periodic: seconds analysed at the end of a run
     start: float = 0.0                   # s of smooth start before the periodic motion
+    tolerance: float = 0.01              # periodic: largest drift of the periods' amplitude
     refined: dict[str, Published] = field(default_factory=dict)   # a later, finer set
     refined_source: str = ""
 
@@ -102,7 +103,9 @@ TUREK_HRON: dict[str, Benchmark] = {
                        "uy_A_m": P(-63.607e-3, 65.160e-3, 1.0995)},
                       f"{T2006} (level 4+0, dt = 0.005 s); {FEELPP.format('CSM')}; coarser "
                       "rows of the same table on the FEATFLOW page and in NREL PVade's docs",
-                      window=4.0),
+                      # released from rest, the undamped flag rings in its higher modes too:
+                      # its periods differ by about 1 % (measured 1.1 % for u_x(A), level 0)
+                      window=4.0, tolerance=0.02),
     "fsi1": Benchmark("turek_hron_fsi1.yaml",
                       {"ux_A_m": P(0.0227e-3), "uy_A_m": P(0.8209e-3),
                        "drag_N_per_m": P(14.295), "lift_N_per_m": P(0.7638)},
@@ -149,7 +152,7 @@ class Plan:
     rtols: tuple[float, ...] = ()
     end: float | None = None
     window: float | None = None          # None: each case's own
-    tolerance: float = 0.01
+    tolerance: float | None = None       # None: each case's own (1 %; CSM3 2 %)
     limit_s: float = 6 * 3600.0
     ranks: int = 1
     rerun: bool = False
@@ -166,7 +169,8 @@ class Plan:
                 ("--end", [] if self.end is None else [self.end], lambda v: v > 0, "> 0 s"),
                 ("--window", [] if self.window is None else [self.window], lambda v: v > 0,
                  "> 0 s"),
-                ("--tolerance", [self.tolerance], lambda v: 0 < v < 1, "between 0 and 1"),
+                ("--tolerance", [] if self.tolerance is None else [self.tolerance],
+                 lambda v: 0 < v < 1, "between 0 and 1"),
                 ("--limit", [self.limit_s], lambda v: v > 0, "> 0 s"),
                 ("--ranks", [self.ranks], lambda v: v >= 1, ">= 1")):
             bad = [v for v in values if not (isinstance(v, int | float) and ok(v))]
@@ -217,7 +221,7 @@ def _scene(name: str, plan: Plan) -> wp.Scene:
             base.append(f"time.end={plan.end}")
 
     def qois(folder: Path) -> dict[str, float]:
-        return flatten(analyse(bm, folder, plan.window or bm.window, plan.tolerance))
+        return flatten(analyse(bm, folder, plan.window, plan.tolerance))
 
     dummy = wp.Case("", "bench", "", 0, ())
     return wp.Scene(name, bm.config, tuple(base), qois, (), dummy, ())
@@ -254,8 +258,9 @@ class Analysis:
 
 
 def analyse(bm: Benchmark, folder: Path, window: float | None = None,
-            tolerance: float = 0.01) -> Analysis:
-    """The benchmark quantities of one run folder (finished or not)."""
+            tolerance: float | None = None) -> Analysis:
+    """The benchmark quantities of one run folder (finished or not); window and tolerance
+    default to the benchmark's own."""
     if not bm.periodic:
         path = folder / "quantities.csv"
         q = wp.read_table(path) if path.is_file() else {}
@@ -267,7 +272,7 @@ def analyse(bm: Benchmark, folder: Path, window: float | None = None,
     s = wp.read_table(path) if path.is_file() else {}
     if not s or s["t_s"].size < 8:
         return Analysis({}, note="no series written (output.series)")
-    window = window or bm.window
+    window, tolerance = window or bm.window, tolerance or bm.tolerance
     t = s["t_s"]
     keep = t >= t[-1] - window
     values = {}
@@ -490,17 +495,17 @@ METHOD = ("Periodic cases: the quantities at every accepted step (series.csv) ov
           "duration between upward crossings of the mid-level (linear interpolation, "
           "hysteresis 10 % of the half-range), +- a bound (the two end steps over the "
           "duration). Periodic only if every period's amplitude and mean (or every second "
-          "period's) agree to {tol:g} % of the amplitude and the run is longer than its "
+          "period's) agree to {tol} of the amplitude and the run is longer than its "
           "smooth start plus the window; otherwise NOT periodic, never a result. The "
           "published frequencies of FSI2/FSI3 are given to 2-3 digits (3.8, 2.0, 10.9, "
           "5.3 Hz): a frequency error below their rounding (up to 2.5 %) means nothing.")
 
 
 def report(out: Path, plan: Plan, runs: list[Run], command: str) -> Path:
-    analyses = {id(r): analyse(TUREK_HRON[r.case], r.record.folder,
-                               plan.window or TUREK_HRON[r.case].window, plan.tolerance)
-                for r in runs}
-    lines = ["# Turek-Hron benchmarks", "", f"Command: `{command}`; one process per run "
+    analyses = {id(r): analyse(TUREK_HRON[r.case], r.record.folder, plan.window,
+                               plan.tolerance) for r in runs}
+    lines = ["# Turek-Hron benchmarks", "", f"Command: `{command}` (the tables also hold "
+             f"every earlier run of these cases in {out}/runs); one process per run "
              f"({plan.ranks} rank{'s' * (plan.ranks > 1)} each); wall s = the whole "
              "process (mesh, set-up, JIT, time loop).", ""]
     cases = dict.fromkeys(r.case for r in runs)
@@ -511,7 +516,8 @@ def report(out: Path, plan: Plan, runs: list[Run], command: str) -> Path:
             + stabilisation_rows(runs, analyses) + [""]
     if any(TUREK_HRON[c].periodic for c in cases):
         window = f"{plan.window:g} s" if plan.window else "3 s (CSM3: 4 s)"
-        lines += ["## Periodic", "", METHOD.format(window=window, tol=100 * plan.tolerance),
+        tol = f"{100 * plan.tolerance:g} %" if plan.tolerance else "1 % (CSM3: 2 %)"
+        lines += ["## Periodic", "", METHOD.format(window=window, tol=tol),
                   ""] + periodic_rows(runs, analyses) + convergence_rows(runs, analyses)
         if any(TUREK_HRON[c].refined for c in cases):
             lines += ["", "FSI3 against the refined reference values: "
@@ -592,9 +598,35 @@ def last_periods_figure(folders: list[Path], labels: list[str], png: Path,
     return png
 
 
+def collect(out: Path, plan: Plan, runs: list[Run]) -> list[Run]:
+    """`runs` and every other run of the plan's cases already in OUTDIR/runs (from earlier
+    commands into the same folder: one report covers them all), in case, level and time
+    order."""
+    have = {r.record.folder.resolve() for r in runs}
+    found = list(runs)
+    for name in plan.cases:
+        scene = _scene(name, plan)
+        for done in sorted((out / "runs" / name).glob("*/benchmark.json")):
+            if done.parent.resolve() in have:
+                continue
+            case = wp.Case(**{k: (tuple(v) if k == "overrides" else v)
+                              for k, v in json.loads(done.read_text())["case"].items()})
+            rec = wp.run_case(scene, case, out, plan.limit_s)      # read, not run
+            variant = next((k for k in STABILISATIONS if case.label.endswith(k)), "")
+            found.append(Run(name, int(case.parameter), case.method, variant, rec))
+    order = {n: i for i, n in enumerate(TUREK_HRON)}
+
+    def time_key(label: str):          # config, then dt, then rtol; each coarse to fine
+        kind, _, value = label.partition("=")
+        return (("config", "dt", "rtol").index(kind) if kind in ("dt", "rtol") else 0,
+                -float(value) if value else 0.0)
+
+    return sorted(found, key=lambda r: (order[r.case], r.variant, r.level, time_key(r.time)))
+
+
 def benchmark(out: Path, plan: Plan, command: str, say=print) -> Path:
     out.mkdir(parents=True, exist_ok=True)
-    runs = run_all(out, plan, say)
+    runs = collect(out, plan, run_all(out, plan, say))
     md = report(out, plan, runs, command)
     (out / "plan.json").write_text(json.dumps(plan.__dict__, indent=1, default=list) + "\n")
     return md

@@ -80,9 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--window", type=float, metavar="SECONDS",
                     help="turek, periodic cases: seconds analysed at the end of each run "
                          "(default: 3; CSM3: 4)")
-    sp.add_argument("--tolerance", type=float, default=0.01,
+    sp.add_argument("--tolerance", type=float,
                     help="turek: largest drift of the periods' amplitude and mean, relative "
-                         "to the amplitude, still called periodic (default: 0.01)")
+                         "to the amplitude, still called periodic (default: 0.01; CSM3 0.02)")
     sp.add_argument("--ranks", type=int, default=1,
                     help="turek: MPI ranks of each run (mpirun -n RANKS; default 1)")
     sp.add_argument("--rerun", action="store_true",

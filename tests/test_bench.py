@@ -144,3 +144,26 @@ def test_every_published_value_names_its_source_and_periodic_ones_are_complete()
             assert pub.periodic == bm.periodic, name
             assert not bm.periodic or (pub.amplitude > 0 and pub.frequency > 0), name
             assert math.isfinite(pub.value)
+
+
+def test_runs_from_earlier_commands_in_the_folder_join_the_report(tmp_path):
+    """Runs are resumable by folder: a second command into the same folder reports the
+    earlier command's runs too (read from their benchmark.json, never run again)."""
+    scene = bench._scene("fsi3", bench.Plan(cases=("fsi3",)))
+    for level, dt in ((1, 0.001), (0, 0.0005), (0, 0.001)):
+        case = wp.Case(f"level {level} dt={dt:g}", "bench", f"dt={dt:g}", level, ())
+        run = fake_run(tmp_path / "made", f"{level}_{dt}", level=level)
+        folder = wp.run_folder(tmp_path, scene, case)
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        run.record.folder.rename(folder)
+        run.record.folder, run.record.case = folder, case
+        wp._write_record(run.record, folder / "benchmark.json")
+    runs = bench.collect(tmp_path, bench.Plan(cases=("fsi3",), levels=(0,)), [])
+    assert [(r.level, r.time) for r in runs] == [(0, "dt=0.001"), (0, "dt=0.0005"),
+                                                  (1, "dt=0.001")]   # coarse to fine
+    assert all(r.record.status == "finished" and r.record.steps == STEPS for r in runs)
+    analyses = {id(r): bench.analyse(FSI3, r.record.folder) for r in runs}
+    studies = [row.split("|")[1:3] for row in bench.convergence_rows(runs, analyses)
+               if row.startswith(("| space", "| time"))]
+    assert [s[0].strip() for s in studies] == ["space", "time"]
+    assert "dt=0.001 -> dt=0.0005, level 0" in studies[1][1]
