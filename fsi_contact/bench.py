@@ -240,6 +240,11 @@ def run_all(out: Path, plan: Plan, say=print) -> list[Run]:
                                            str(plan.ranks))
     runs = []
     for name, level, tlabel, vlabel, case in planned:
+        folder = wp.run_folder(out, scenes[name], case)
+        done = folder / "benchmark.json"
+        if not done.is_file() or (plan.rerun and
+                                  json.loads(done.read_text())["status"] != "finished"):
+            say(f"  {name:5s} {case.label:24s} running (one row per step in {folder}/solver.csv)")
         rec = wp.run_case(scenes[name], case, out, plan.limit_s, say, launcher, plan.rerun)
         runs.append(Run(name, level, tlabel, vlabel, rec))
     return runs

@@ -96,3 +96,25 @@ def test_run_under_mpirun_writes_the_serial_tables(cli_env, tmp_path):
             va = [float(x) for x in line_a.split(",") if x not in ("max", "min")]
             vb = [float(x) for x in line_b.split(",") if x not in ("max", "min")]
             assert vb == pytest.approx(va, rel=1e-7, abs=1e-9), table
+
+
+def test_bench_turek_under_mpirun_runs_each_case_in_its_own_process(cli_env, tmp_path):
+    """Rank 0 drives; the child run must not take itself for a rank of the enclosing job."""
+    r = run(["bench", "turek", "--cases", "csm2", "--levels", "0", "-o", tmp_path], cli_env,
+            mpi=2)
+    assert r.returncode == 0, r.stderr
+    rows = [x for x in (tmp_path / "turek.md").read_text().splitlines()
+            if x.startswith("| CSM2 | 0 |")]
+    assert len(rows) == 2 and all(x.endswith("| finished |") for x in rows)
+    assert "1.06%" in rows[0]                         # u_x(A) at level 0, as measured serially
+
+
+@pytest.mark.parametrize("args, text", [
+    (["--cases", "fsi3", "--dt", "-1"], "--dt: -1 is out of range: must be > 0 s"),
+    (["--cases", "fsi3", "--rtol", "1.5"], "--rtol: 1.5 is out of range"),
+    (["-o", "results/x.md"], "bench turek writes a folder"),
+])
+def test_bench_turek_bad_input_is_one_line_with_status_2(args, text, cli_env, tmp_path):
+    r = run(["bench", "turek", *args], cli_env, cwd=tmp_path)
+    assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
