@@ -156,6 +156,7 @@ class Plan:
     limit_s: float = 6 * 3600.0
     ranks: int = 1
     rerun: bool = False
+    overrides: tuple[str, ...] = ()      # --set KEY=VALUE for every run (in its label too)
 
     def check(self) -> None:
         unknown = [c for c in self.cases if c not in TUREK_HRON]
@@ -202,8 +203,10 @@ def _cases(plan: Plan):
                 for vlabel, vover in variants:
                     label = " ".join(x for x in (
                         f"level {level}", "" if tlabel == "config" else tlabel,
-                        f"end={plan.end:g}" if bm.periodic and plan.end else "", vlabel) if x)
-                    over = (f"mesh.refinement={level}", *tover, *vover)
+                        f"end={plan.end:g}" if bm.periodic and plan.end else "", vlabel,
+                        *(o.replace("/", "_").replace(" ", "") for o in plan.overrides))
+                        if x)
+                    over = (f"mesh.refinement={level}", *tover, *vover, *plan.overrides)
                     yield name, level, tlabel, vlabel, wp.Case(label, "bench", tlabel, level,
                                                                over)
 

@@ -85,6 +85,10 @@ def _parser() -> argparse.ArgumentParser:
                          "to the amplitude, still called periodic (default: 0.01; CSM3 0.02)")
     sp.add_argument("--ranks", type=int, default=1,
                     help="turek: MPI ranks of each run (mpirun -n RANKS; default 1)")
+    sp.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY.PATH=VALUE",
+                    help="turek: override a config key in every run (repeatable; part of "
+                         "the run's name, so it is a run of its own)")
     sp.add_argument("--rerun", action="store_true",
                     help="turek: run again the runs that did not finish (default: keep them)")
     sp.add_argument("--scenes", nargs="+", choices=["seed", "csm3", "fsi1", "seed_undamped"],
@@ -118,7 +122,8 @@ def cmd_bench(args) -> int:
     plan = bench.Plan(cases=tuple(args.cases or bench.STEADY), levels=tuple(args.levels),
                       dts=tuple(args.dt or ()), rtols=tuple(args.rtol or ()), end=args.end,
                       window=args.window, tolerance=args.tolerance,
-                      limit_s=args.limit or 6 * 3600.0, ranks=args.ranks, rerun=args.rerun)
+                      limit_s=args.limit or 6 * 3600.0, ranks=args.ranks, rerun=args.rerun,
+                      overrides=tuple(args.overrides))
     plan.check()
     if args.output and args.output.endswith(".md"):
         raise config.ConfigError(f"-o {args.output}: bench turek writes a folder (turek.md, "

@@ -167,3 +167,20 @@ def test_runs_from_earlier_commands_in_the_folder_join_the_report(tmp_path):
                if row.startswith(("| space", "| time"))]
     assert [s[0].strip() for s in studies] == ["space", "time"]
     assert "dt=0.001 -> dt=0.0005, level 0" in studies[1][1]
+
+
+def test_overrides_name_their_runs_and_a_bad_one_stops_before_any_run(tmp_path):
+    from fsi_contact.errors import ConfigError
+
+    plan = bench.Plan(cases=("fsi3",), levels=(0,), dts=(0.001, 0.0005),
+                      overrides=("numerics.mesh_motion.kind=winslow",))
+    cases = list(bench._cases(plan))
+    assert [c[-1].label for c in cases] == [
+        "level 0 dt=0.001 numerics.mesh_motion.kind=winslow",
+        "level 0 dt=0.0005 numerics.mesh_motion.kind=winslow"]
+    assert cases[0][-1].overrides == ("mesh.refinement=0", "time.adaptive=false",
+                                      "time.dt=0.001", "numerics.mesh_motion.kind=winslow")
+    bad = bench.Plan(cases=("csm2",), levels=(0,), overrides=("numerics.mesh_motion.kin=x",))
+    with pytest.raises(ConfigError, match="did you mean 'kind'"):
+        bench.run_all(tmp_path, bad, say=lambda line: None)
+    assert not (tmp_path / "runs").exists()
