@@ -429,7 +429,10 @@ class Simulation:
     def _progress(self, trial, info, verdict):
         end = self.cfg.time.end
         wall = time.perf_counter() - self._t_wall0
-        eta = wall * (end - self.t) / max(self.t - self._t_start, 1e-300)
+        done = self.t - self._t_start
+        # no estimate from the first 1 % (an adaptive run's first steps are 1e-8 of it)
+        eta = wall * (end - self.t) / done if done >= 0.01 * (end - self._t_start) \
+            else math.nan
         order = f"BDF{trial.order}  " if self.problem.transient else ""
         err = f"err {verdict.error:.2f}  " if verdict and math.isfinite(verdict.error) \
             and self.cfg.time.adaptive else ""

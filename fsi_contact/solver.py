@@ -3,12 +3,12 @@
 First try: Newton with the Jacobian and its LU factorisation kept across iterations and
 steps while they still work, and rebuilt when they do not (`reuse_jacobian`): the residual
 test is the same as for full Newton, so a reused matrix changes the cost, never the
-answer. Rebuilt when the BDF coefficient alpha_0 (hence dt) has moved by more than 25 %
-since the matrix was built, when an iteration reduces the residual by less than a factor
-4, after a failed solve, and at every iteration with `reuse_jacobian: false` (plain
-Newton). Second try, if Newton with a fresh matrix fails: PETSc SNES with a line search
-from the same guess. The MUMPS symbolic analysis is done once per run (the pattern never
-changes).
+answer. Rebuilt when the BDF coefficient alpha_0 (hence dt) has moved by more than a factor
+ALPHA_BAND since the matrix was built, when the iterations a slow kept matrix would still
+need cost more than a rebuild (REBUILD_COST), after a failed solve, and at every
+iteration with `reuse_jacobian: false` (plain Newton). Second try, if Newton with a fresh
+matrix fails: PETSc SNES with a line search from the same guess. The MUMPS symbolic
+analysis is done once per run (the pattern never changes).
 
 The SNES iterate is a separate vector, never the state Function's own (SNES evaluates the
 residual at line-search trial points; aliasing corrupts its iterate: notes/dolfinx-0.5.2 §4).

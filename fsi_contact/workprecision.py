@@ -128,6 +128,10 @@ SEED_TIMES = (5.0, 10.0)
 
 
 def seed_qois(run: Path, end: float = 10.0) -> dict[str, float]:
+    """The issue's quantities at output times, which every run lands on exactly. No
+    window means: a mean over [9, 10] s from the samples of an adaptive run (one 0.67 s
+    step at rtol 1e-2) measures the linear interpolation between samples, not the run
+    (2 % off where the values at 10 s are within 2e-4: measured)."""
     q = read_table(run / "quantities.csv")
     series = read_table(run / "series.csv")
     t3 = read_table(run / "table3.csv") if (run / "table3.csv").is_file() else {}
@@ -139,10 +143,6 @@ def seed_qois(run: Path, end: float = 10.0) -> dict[str, float]:
         out[f"ux_al_mid_m@{t:g}"] = at_time(q, "ux_al_mid_m", t)
         if t3:
             out[f"von_mises_max_Pa@{t:g}"] = at_time(t3, "von_mises_Pa", t, "max")
-        out[f"mean_contact_force_N_per_m[{t - 1:g},{t:g}]"] = window_mean(
-            series["t_s"], series["contact_force_N_per_m"], t - 1, t)
-        out[f"mean_ux_al_mid_m[{t - 1:g},{t:g}]"] = window_mean(
-            series["t_s"], series["ux_al_mid_m"], t - 1, t)
     return out
 
 
