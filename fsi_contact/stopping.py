@@ -1,4 +1,5 @@
-"""Stop requests: SIGINT (Ctrl-C), SIGTERM, SIGUSR1 or a file OUTDIR/STOP.
+"""Stop requests: SIGINT (Ctrl-C), SIGTERM, SIGHUP (the terminal closed), SIGUSR1 or a
+file OUTDIR/STOP.
 
 A handler only records the request; the time loop looks at it once per step, at a safe
 point, where every rank agrees through one allreduce (under mpirun a signal reaches the
@@ -21,8 +22,15 @@ from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
+from petsc4py import PETSc  # noqa: F401 (initialised first: it installs its own handlers)
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGUSR1)
+# PETSc's handlers turn SIGPIPE and SIGHUP into MPI_Abort: a run whose terminal or pipe
+# went away (ssh dropped, `| head`, a killed parent process) died at its next message,
+# with nothing saved. SIGPIPE is ignored again, as Python does (a write to the closed pipe
+# then fails, and RunLog goes on in log.txt only); SIGHUP is a stop request below.
+signal.signal(signal.SIGPIPE, signal.SIG_IGN)
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGUSR1)
 STOP_FILE = "STOP"
 STOP_FILE_STATUS = 130        # exit status of a run stopped by OUTDIR/STOP (as for Ctrl-C)
 

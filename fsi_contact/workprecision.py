@@ -22,6 +22,7 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -357,16 +358,15 @@ def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print,
     t0 = time.perf_counter()
     cpu0 = _children_cpu()
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=limit_s,
-                           env=child_environment())
-        status = "finished" if p.returncode == 0 else "failed"
-        message = (p.stderr.strip().splitlines() or [""])[-1] if p.returncode else ""
+        returncode, stderr = run_child(cmd, limit_s)
+        status = "finished" if returncode == 0 else "failed"
+        message = (stderr.strip().splitlines() or [""])[-1] if returncode else ""
     except subprocess.TimeoutExpired:
         status, message = "timeout", f"wall-time limit of {limit_s:g} s"
-    except KeyboardInterrupt:          # keep what the run wrote, say so, then stop
-        _write_record(Record(scene.name, case, "interrupted", "interrupted by the user",
+    except Stopped as stop:            # keep what the run wrote, say so, then stop
+        _write_record(Record(scene.name, case, "interrupted", f"interrupted ({stop})",
                              seconds_process=time.perf_counter() - t0, folder=folder), done)
-        raise
+        raise KeyboardInterrupt from None
     wall = time.perf_counter() - t0
     rec = Record(scene.name, case, status, message, seconds_process=wall, folder=folder,
                  cpu_process=_children_cpu() - cpu0)
@@ -386,6 +386,47 @@ def run_case(scene: Scene, case: Case, root: Path, limit_s: float, say=print,
         f"{rec.steps} steps {rec.message}")
     _write_record(rec, done)
     return rec
+
+
+class Stopped(Exception):
+    """The benchmark itself was asked to stop (Ctrl-C, SIGTERM, SIGHUP)."""
+
+
+STOP_GRACE_S = 600.0     # how long a run may take to finish its step and checkpoint
+
+
+def run_child(cmd: list[str], limit_s: float) -> tuple[int, str]:
+    """Run `cmd` in its own session (a Ctrl-C on the terminal reaches this process only)
+    and wait. A stop of this process, or the wall-time limit, is passed on to the run as
+    SIGTERM and waited for, so that it stops after its step with a checkpoint (killing it,
+    as subprocess.run does, would lose that). Returns (exit status, stderr); raises
+    subprocess.TimeoutExpired after the limit, Stopped on a stop request."""
+    import signal
+
+    def stop(signum, frame):
+        raise Stopped(signal.Signals(signum).name)
+
+    asked = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = {s: signal.signal(s, stop) for s in asked} \
+        if threading.current_thread() is threading.main_thread() else {}
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=child_environment(), start_new_session=True)
+    try:
+        _, stderr = p.communicate(timeout=limit_s)
+        return p.returncode, stderr
+    except (subprocess.TimeoutExpired, Stopped):
+        for s, h in previous.items():            # a second Ctrl-C: stop waiting
+            signal.signal(s, h)
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.communicate(timeout=STOP_GRACE_S)
+        except (subprocess.TimeoutExpired, KeyboardInterrupt):
+            p.kill()
+            p.communicate()
+        raise
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def _children_cpu() -> float:

@@ -140,6 +140,60 @@ def test_ctrl_c_on_one_process_stops_cleanly_and_resumes_to_the_same_numbers(
     assert_same_run(reference, outdir, rtol=1e-10)
 
 
+def test_sighup_stops_cleanly(cli_env, tmp_path):
+    """The terminal closing (ssh dropped) sends SIGHUP: PETSc's own handler made that an
+    MPI_Abort with nothing saved."""
+    outdir = tmp_path / "run"
+    proc = start(["run", CASE, "-o", outdir, *LONG], cli_env)
+    wait_for(lambda: rows(outdir / "solver.csv") >= 15, proc)
+    proc.send_signal(signal.SIGHUP)
+    check_interrupted(proc, outdir, 128 + signal.SIGHUP, "SIGHUP")
+
+
+def test_a_run_outlives_its_closed_terminal(cli_env, tmp_path):
+    """stdout piped into a reader that goes away (`| head`, a killed parent): PETSc's
+    SIGPIPE handler aborted the run at its next message; it now finishes, logging to
+    log.txt only."""
+    outdir = tmp_path / "run"
+    proc = start(["run", CASE, "-o", outdir, "--set", "time.end=0.3",
+                  "--set", "output.interval=0.1"], cli_env)
+    proc.stdout.readline()
+    proc.stdout.close()                         # the reader goes away
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    assert json.loads((outdir / "summary.json").read_text())["status"] == "completed"
+    log = (outdir / "log.txt").read_text()
+    assert "the terminal went away" in log and "done:" in log
+    assert rows(outdir / "quantities.csv") == 4                 # t = 0, 0.1, 0.2, 0.3
+
+
+def test_a_benchmark_passes_its_stop_on_to_the_run(cli_env, tmp_path):
+    """workprecision.run_child: a SIGTERM to the benchmark (or its wall-time limit) reaches
+    the run as SIGTERM and is waited for, so the run checkpoints (subprocess.run kills it
+    with SIGKILL, which loses that; and a run orphaned by a killed benchmark lost its pipe)."""
+    import threading
+
+    from fsi_contact import workprecision
+
+    outdir = tmp_path / "run"
+    cmd = cli("run", CASE, "-o", outdir, "--set", "time.end=30", "--set", "output.interval=1")
+
+    def stop_when_running():
+        t0 = time.monotonic()
+        while rows(outdir / "solver.csv") < 15 and time.monotonic() - t0 < 120:
+            time.sleep(0.02)
+        os.kill(os.getpid(), signal.SIGTERM)      # as `kill <benchmark pid>`
+
+    threading.Thread(target=stop_when_running, daemon=True).start()
+    with pytest.raises(workprecision.Stopped):
+        workprecision.run_child(cmd, limit_s=300.0)
+    summary = json.loads((outdir / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and "SIGTERM" in summary["message"]
+    assert 0 < summary["t_s"] < 30
+    assert checkpoint.latest(outdir, MPI.COMM_SELF) is not None
+    assert_readable(outdir)
+
+
 def test_sigterm_reaching_two_ranks_at_different_moments(cli_env, tmp_path, reference):
     """Each rank gets SIGTERM on its own, at different moments (as from a batch scheduler):
     both stop at the same step, none hangs; the run then resumes on ONE rank."""

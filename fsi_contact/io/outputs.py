@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -66,7 +67,7 @@ class RunLog:
             return
         self._end_progress()
         if not self.quiet:
-            print(message, flush=True)
+            self._terminal(lambda: print(message, flush=True))
         if self.file:
             try:
                 self.file.write(message + "\n")
@@ -81,17 +82,29 @@ class RunLog:
             return
         now = time.monotonic()
         if sys.stdout.isatty():
-            sys.stdout.write("\r" + line[:150].ljust(150))
-            sys.stdout.flush()
-            self._progress_open = True
+            self._terminal(lambda: (sys.stdout.write("\r" + line[:150].ljust(150)),
+                                    sys.stdout.flush()))
+            self._progress_open = not self.quiet
         elif force or now - self._last_progress > 10.0:
-            print(line, flush=True)
+            self._terminal(lambda: print(line, flush=True))
             self._last_progress = now
 
     def _end_progress(self) -> None:
         if self._progress_open:
-            sys.stdout.write("\n")
             self._progress_open = False
+            self._terminal(lambda: sys.stdout.write("\n"))
+
+    def _terminal(self, write) -> None:
+        """A terminal or pipe that went away (ssh dropped, `| head`, the parent process
+        killed) must not stop the run: messages go on in log.txt only."""
+        try:
+            write()
+        except OSError:
+            self.quiet, self._progress_open = True, False
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 (Python's exit flush too)
+            if self.file:
+                with contextlib.suppress(OSError):
+                    self.file.write("(the terminal went away: messages go on here only)\n")
 
     def _drop(self) -> None:
         with contextlib.suppress(OSError):
