@@ -7,6 +7,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import dolfinx.mesh
 import numpy as np
 import ufl
 from dolfinx import fem
@@ -31,7 +32,12 @@ from .solver import NewtonSolver, SolverDiverged
 from .tags import CELL_TAGS
 from .timestepping import StepFailure, Stepper, StepperSettings, output_times
 
-MIN_MESH_JACOBIAN = 0.02   # stop before fluid cells invert (det F at cell midpoints)
+MIN_MESH_JACOBIAN = 0.02   # stop before fluid cells invert (det F on a lattice in each cell)
+# det F of a P2 displacement is not affine in a cell: a cell can fold at a corner while its
+# midpoint looks fine (FSI3 at the flag's tip: 0.43 at the midpoint, -0.11 near a corner,
+# and then NaN residuals, sqrt(J) in SUPG's cell size). Points i/8, j/8 of the reference
+# triangle (45, vertices and edges included).
+JACOBIAN_POINTS = np.array([[i / 8, j / 8] for i in range(9) for j in range(9 - i)])
 CONTACT_QUANTITIES = ["contact_pressure_max_Pa", "contact_pressure_min_Pa", "contact_length_m",
                       "gap_min_m", "contact_force_N_per_m"]
 
@@ -130,17 +136,27 @@ class Simulation:
         if not self.sm.physics.mesh_motion:
             return None
         d = self.problem.field("d")
-        expr = fem.Expression(ufl.det(deformation_gradient(d)), np.array([[1 / 3, 1 / 3]]))
+        expr = fem.Expression(ufl.det(deformation_gradient(d)), JACOBIAN_POINTS)
         cells = self.sm.cell_tags.find(CELL_TAGS["fluid"])
         n_owned = self.sm.mesh.topology.index_map(2).size_local
         return expr, cells[cells < n_owned]
 
-    def min_mesh_jacobian(self) -> float:
+    def min_mesh_jacobian(self) -> tuple[float, np.ndarray]:
+        """The smallest det F over the fluid cells and the (reference) midpoint of the cell
+        where it is, the same on every rank."""
         if self._min_jacobian is None:
-            return 1.0
+            return 1.0, np.full(2, np.nan)
         expr, cells = self._min_jacobian
-        local = float(expr.eval(cells).min()) if cells.size else 1.0
-        return self.comm.allreduce(local, op=MPI.MIN)
+        where = np.full(2, np.nan)
+        local = 1.0
+        if cells.size:
+            per_cell = expr.eval(cells).reshape(cells.size, -1).min(axis=1)
+            worst = int(np.argmin(per_cell))
+            local = float(per_cell[worst])
+            where = dolfinx.mesh.compute_midpoints(self.sm.mesh, 2,
+                                                   cells[worst:worst + 1])[0, :2]
+        jmin, rank = self.comm.allreduce((local, self.comm.rank), op=MPI.MINLOC)
+        return jmin, self.comm.bcast(where, root=rank)
 
     # ------------------------------------------------------------------ output
     def current_quantities(self) -> dict[str, float]:
@@ -378,12 +394,16 @@ class Simulation:
             contact.set_tau_from_pressure(self.cfg.contact.tau.floor)
 
     def _check_mesh(self, t):
-        jmin = self.min_mesh_jacobian()
+        jmin, where = self.min_mesh_jacobian()
         if jmin < MIN_MESH_JACOBIAN:
+            mm = self.cfg.numerics.mesh_motion
             raise SimulationStopped(
-                f"stopped at t = {t:.6g} s: the fluid mesh is about to invert (min det F = "
-                f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try numerics.mesh_motion.kind: winslow, "
-                "a larger stiffening or a finer mesh; outputs up to then are kept")
+                f"stopped at t = {t:.6g} s: the fluid mesh is about to fold near "
+                f"x = {where[0]:.4g}, y = {where[1]:.4g} m (reference position; min det F = "
+                f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try a larger "
+                f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
+                "numerics.mesh_motion.kind: winslow, or a finer mesh there; outputs up to "
+                "then are kept")
 
     def _write_series(self) -> None:
         row = {"t_s": self.t, **self.current_quantities()}

@@ -17,6 +17,7 @@ from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
 from fsi_contact.simulation import Simulation, SimulationStopped
 from fsi_contact.solver import NewtonSolver
+from fsi_contact.tags import CELL_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
 
 from .conftest import CONFIGS
@@ -234,6 +235,41 @@ def test_a_run_that_cannot_converge_stops_and_says_where(tmp_path):
         Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True).run()
     assert "stopped at t = 0 s" in (tmp_path / "log.txt").read_text()
     assert len((tmp_path / "quantities.csv").read_text().splitlines()) == 2   # header, t = 0
+
+
+def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
+    """A P2 displacement folds a cell near an edge while det F at its midpoint looks fine
+    (FSI3 at the flag's tip: 0.43 at the midpoint, -0.11 near a corner, then NaN residuals).
+    One mid-edge node of a fluid cell is pushed towards the opposite vertex until det F
+    somewhere in the cell is negative; the guard must stop there and say where."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["contact.method=none", "time.end=0.01",
+                                                  "output.interval=0.01"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    p = sim.problem
+    V, to_w = p.W.sub(p.index["d"]).collapse()
+    x = V.tabulate_dof_coordinates()
+    cell = int(sim.sm.cell_tags.find(CELL_TAGS["fluid"])[0])
+    nodes = V.dofmap.cell_dofs(cell)            # 3 vertices, then the edges 12, 02, 01
+    mid, far = nodes[5], nodes[2]               # the middle of edge 01; vertex 2 facing it
+    d = p.field("d")
+    at_midpoint = fem.Expression(ufl.det(ufl.Identity(2) + ufl.grad(d)),
+                                 np.array([[1 / 3, 1 / 3]]))
+    found = None
+    for s in np.linspace(0.05, 2.0, 40):        # fraction of the way to the facing vertex
+        p.w.x.array[:] = 0.0
+        for k in range(2):
+            p.w.x.array[to_w[2 * mid + k]] = s * (x[far, k] - x[mid, k])
+        jmin, where = sim.min_mesh_jacobian()
+        if jmin < 0.0:
+            found = (s, jmin, where, at_midpoint.eval(np.array([cell], np.int32)).min())
+            break
+    assert found is not None, "no fold found"
+    s, jmin, where, j_midpoint = found
+    assert j_midpoint > 0.1                     # the midpoint alone says nothing is wrong
+    size = np.ptp(x[nodes[:3], :2], axis=0).max()
+    assert np.linalg.norm(where - x[mid, :2]) < 2 * size        # it names the place
+    with pytest.raises(SimulationStopped, match=r"fold near x = .* y = .* m"):
+        sim._check_mesh(0.0)
 
 
 # Published values: bench.TUREK_HRON (Turek & Hron 2006 / FEATFLOW). Tolerances are stated
