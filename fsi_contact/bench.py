@@ -349,9 +349,10 @@ def _time_setting(run: Run, folder: Path) -> str:
     tc = yaml.safe_load(path.read_text()).get("time", {})
     if tc.get("scheme") == "steady":
         return "steady"
+    end = f" to {tc['end']:g} s" if "end" in tc else ""
     if tc.get("adaptive"):
-        return f"adaptive rtol {tc.get('rtol'):g}"
-    return f"{tc.get('scheme')} dt {tc.get('dt'):g} s"
+        return f"adaptive rtol {tc.get('rtol'):g}{end}"
+    return f"{tc.get('scheme')} dt {tc.get('dt'):g} s{end}"
 
 
 def steady_rows(runs: list[Run], analyses: dict[int, Analysis]) -> list[str]:
