@@ -15,5 +15,8 @@ contact: {method: none}
 time: {scheme: bdf2, end: 10.0, dt: 0.001}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
+  # stiffening 1 folds the fluid cells at the flag's tip corner at t = 3.93 s (u_y(A) 45 mm in
+  # the first large swings); with 2 the small cells there move almost rigidly (measured)
+  mesh_motion: {kind: harmonic, stiffening: 2.0}
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}
 output: {interval: 0.05, series: true, tables: false}   # series: every step, for the periodic analysis

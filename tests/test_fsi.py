@@ -340,7 +340,8 @@ def test_fluid_force_on_a_leaflet_is_its_own_share_only():
 FSI3_START_OVERRIDES = ["mesh.size_bulk=0.08", "mesh.size_interface=0.016", "time.dt=0.01",
                         "time.end=0.1", "output.interval=0.1", "output.series=true",
                         "output.fields=false", "output.tables=false",
-                        "boundary.inflow_mean_velocity.ramp_time=0.1"]
+                        "boundary.inflow_mean_velocity.ramp_time=0.1",
+                        "numerics.mesh_motion.stiffening=1.0"]    # as the stored run
 FSI3_START = [  # t (s), drag (N/m), lift (N/m)
     (0.01, 144.7766704, -0.1882260617),
     (0.02, 557.9095038, -0.7150161208),
