@@ -14,5 +14,8 @@ contact: {method: none}
 time: {scheme: bdf2, end: 15.0, dt: 0.002}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
+  # the flag swings 8 cm: the harmonic extension folds cells at the flag's tip (stiffening 2,
+  # t = 7.87 s) or at the top wall (stiffening 3, 8.06 s); Winslow smoothing runs through
+  mesh_motion: {kind: winslow}
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}
 output: {interval: 0.05, series: true, tables: false}   # series: every step, for the periodic analysis
