@@ -74,6 +74,23 @@ def _parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("calibrate", help="grid search of the paper's unknown geometry (slow)")
     sp.add_argument("-o", "--output", default="results/calibration/calibration.csv",
                     metavar="FILE.csv")
+    sp = sub.add_parser("stress", help="stability stress map: a grid of variations of a case")
+    sp.add_argument("case", metavar="CASE.yaml", help="case config")
+    sp.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                    help="a swept config key (repeatable; the sweeps are crossed); also "
+                         "load=, stiffness_ratio=, adaptive_rtol= (default: the method's "
+                         "default studies, README)")
+    sp.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY.PATH=VALUE", help="override a config key in every cell")
+    sp.add_argument("--jobs", type=int, default=1, help="cells run side by side (default 1)")
+    sp.add_argument("--ranks", type=int, default=1,
+                    help="MPI ranks of each cell (mpirun -n RANKS; default 1)")
+    sp.add_argument("--limit", type=float, default=1800.0, metavar="SECONDS",
+                    help="wall-time limit of each cell (default 1800)")
+    sp.add_argument("--rerun", action="store_true",
+                    help="run again the cells that failed or ran out of time")
+    sp.add_argument("-o", "--output", metavar="OUTDIR", required=True,
+                    help="the map's folder: stress.md, stress.csv, heat maps, cells/")
     sp = sub.add_parser("bench", help="benchmarks against published values (slow)")
     sp.add_argument("suite", choices=["turek", "work-precision"],
                     help="turek: Turek-Hron CFD1-3, CSM1-3, FSI1-3 against the published "
@@ -148,6 +165,26 @@ def cmd_bench(args) -> int:
     out = Path(args.output or "results/bench/turek")
     command = " ".join(["fsi-contact", *sys.argv[1:]])
     md = bench.benchmark(out, plan, command, say=lambda line: say(line))
+    say(f"wrote {md}")
+    return 0
+
+
+def cmd_stress(args) -> int:
+    if _rank() != 0:                # each cell is its own process (--ranks for MPI cells)
+        return 0
+    from . import stress
+    from .workprecision import Stopped
+
+    command = " ".join(["fsi-contact", *sys.argv[1:]])
+    try:
+        md = stress.stress(Path(args.case), Path(args.output), args.sweep, args.overrides,
+                           args.jobs, args.limit, args.ranks, args.rerun, command,
+                           say=lambda line: say(line))
+    except Stopped as e:
+        say(f"fsi-contact: stress stopped ({e}); the cells done are kept and reported in "
+            f"{Path(args.output) / 'stress.md'}; run the same command again to go on",
+            file=sys.stderr)
+        return 130
     say(f"wrote {md}")
     return 0
 
@@ -451,7 +488,7 @@ def _resume(outdir: Path, overrides: list[str]) -> int:
 
 
 COMMANDS = {"validate": cmd_validate, "mesh": cmd_mesh, "run": cmd_run, "resume": cmd_resume,
-            "bench": cmd_bench,
+            "bench": cmd_bench, "stress": cmd_stress,
             "calibrate": cmd_calibrate, "report": cmd_report, "paraview": cmd_paraview}
 
 

@@ -337,7 +337,27 @@ class ContactCoupling:
                 "contact_pressure_min_Pa": float(reported.min()),
                 "contact_length_m": total(self.length_form),
                 "gap_min_m": float(gaps.min()),
-                "contact_force_N_per_m": _floor(total(self.normal_force_form))}
+                "contact_force_N_per_m": _floor(total(self.normal_force_form)),
+                "contact_slip_max_m": self.slip_max(pressures)}
+
+    SLIP_LOADED = 0.01     # slip is looked at where the pressure is >= this x its maximum
+
+    def slip_max(self, pressures: np.ndarray) -> float:
+        """The largest tangential distance between a loaded contact node and the point of
+        the other side it was paired with (in the reference configuration): the pairing
+        is fixed, so this says how far the bodies have slid past the pairing's validity.
+        `pressures`: every node's, gathered, in the order of nodal_gap_and_pressure."""
+        w, wm = self.problem.w.x.array, self.w_mirror.x.array
+        local = []
+        for dofs, normals, _ in self.nodes:
+            tangent = np.column_stack([-normals[:, 1], normals[:, 0]])
+            local.append(np.abs(np.sum((wm[dofs] - w[dofs]) * tangent, axis=1)))
+        comm = self.problem.comm
+        slip = np.concatenate([np.concatenate(comm.allgather(s)) for s in local])
+        top = float(pressures.max()) if pressures.size else 0.0
+        if top <= REPORT_FLOOR_PA:
+            return 0.0
+        return float(slip[pressures >= self.SLIP_LOADED * top].max())
 
     def force_on(self, side_index: int) -> np.ndarray:
         comm = self.problem.comm

@@ -39,7 +39,11 @@ MIN_MESH_JACOBIAN = 0.02   # stop before fluid cells invert (det F on a lattice 
 # triangle (45, vertices and edges included).
 JACOBIAN_POINTS = np.array([[i / 8, j / 8] for i in range(9) for j in range(9 - i)])
 CONTACT_QUANTITIES = ["contact_pressure_max_Pa", "contact_pressure_min_Pa", "contact_length_m",
-                      "gap_min_m", "contact_force_N_per_m"]
+                      "gap_min_m", "contact_force_N_per_m", "contact_slip_max_m"]
+
+
+class MeshFolds(FsiContactError):
+    """A step's fluid mesh is about to fold: the step is retried with a smaller one."""
 
 
 class SimulationStopped(FsiContactError):
@@ -93,6 +97,9 @@ class Simulation:
                 *SECONDS_COLUMNS, "seconds_other"]
         if self.problem.contact is not None:       # per step: when contact starts
             cols += ["contact_pressure_max_Pa", "gap_min_m"]
+        if self.sm.physics.mesh_motion:            # per step: how close the mesh is to folding
+            cols += ["mesh_jacobian_min"]
+        self.last_jacobian = math.nan
         self.solver_table = self._table("solver.csv", cols) if outdir else None
         names = list(self.quantities.names)
         if self.problem.contact is not None:
@@ -298,10 +305,11 @@ class Simulation:
             try:
                 info = self._solve()
                 self._check_mesh(trial.t)
-            except SolverDiverged as e:
+            except (SolverDiverged, MeshFolds) as e:
                 pb.restore(backup)
                 self.rejected += 1
-                self._record(trial, None, None, f"newton: {e}", time.perf_counter() - t0)
+                kind = "newton" if isinstance(e, SolverDiverged) else "mesh"
+                self._record(trial, None, None, f"{kind}: {e}", time.perf_counter() - t0)
                 stepper.solve_failed(trial, str(e))
                 self.log(f"t = {trial.t:.6g} s: {e}; retrying with dt {stepper.h:.3g} s")
                 continue
@@ -349,7 +357,8 @@ class Simulation:
             t0 = time.perf_counter()
             try:
                 info = self._solve()
-            except SolverDiverged as e:
+                self._check_mesh(trial.t)
+            except (SolverDiverged, MeshFolds) as e:
                 pb.restore(backup)
                 self.rejected += 1
                 sweep.solve_failed(trial, str(e))
@@ -394,16 +403,18 @@ class Simulation:
             contact.set_tau_from_pressure(self.cfg.contact.tau.floor)
 
     def _check_mesh(self, t):
+        """A step whose mesh is about to fold is failed (and retried smaller by the caller;
+        after the last retry the run stops with this message)."""
         jmin, where = self.min_mesh_jacobian()
+        self.last_jacobian = jmin
         if jmin < MIN_MESH_JACOBIAN:
             mm = self.cfg.numerics.mesh_motion
-            raise SimulationStopped(
-                f"stopped at t = {t:.6g} s: the fluid mesh is about to fold near "
+            raise MeshFolds(
+                f"at t = {t:.6g} s the fluid mesh is about to fold near "
                 f"x = {where[0]:.4g}, y = {where[1]:.4g} m (reference position; min det F = "
                 f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try a larger "
                 f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
-                "numerics.mesh_motion.kind: winslow, or a finer mesh there; outputs up to "
-                "then are kept")
+                "numerics.mesh_motion.kind: winslow, or a finer mesh there")
 
     def _write_series(self) -> None:
         row = {"t_s": self.t, **self.current_quantities()}
@@ -444,6 +455,8 @@ class Simulation:
                 row["gap_min_m"] = min(g.min() for g, _ in nodal)
             else:
                 row["contact_pressure_max_Pa"] = row["gap_min_m"] = math.nan
+        if self.sm.physics.mesh_motion:
+            row["mesh_jacobian_min"] = self.last_jacobian if accepted else math.nan
         self.solver_table.write(row)
 
     def _progress(self, trial, info, verdict):

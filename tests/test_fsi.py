@@ -15,7 +15,7 @@ from fsi_contact.bench import TUREK_HRON
 from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
-from fsi_contact.simulation import Simulation, SimulationStopped
+from fsi_contact.simulation import MeshFolds, Simulation, SimulationStopped
 from fsi_contact.solver import NewtonSolver
 from fsi_contact.tags import CELL_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
@@ -268,8 +268,39 @@ def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
     assert j_midpoint > 0.1                     # the midpoint alone says nothing is wrong
     size = np.ptp(x[nodes[:3], :2], axis=0).max()
     assert np.linalg.norm(where - x[mid, :2]) < 2 * size        # it names the place
-    with pytest.raises(SimulationStopped, match=r"fold near x = .* y = .* m"):
+    with pytest.raises(MeshFolds, match=r"fold near x = .* y = .* m"):
         sim._check_mesh(0.0)
+
+
+def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
+    """The guard fails the step, not the run: the step is retried with half the dt, and the
+    run stops (saying where) only when the retries are used up. The fold is staged by the
+    guard's reading: below the threshold for steps longer than 5 ms."""
+    settings = ["contact.method=none", "time.end=0.03", "time.dt=0.01", "output.interval=0.01"]
+    cfg = config.load(CONFIGS / "seed_new.yaml", settings)
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    true_guard = sim.min_mesh_jacobian
+
+    def staged():
+        jmin, where = true_guard()
+        return (0.01 if sim.stepper.h > 0.006 else jmin), where
+    monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+    sim.run()
+    rows = np.genfromtxt(tmp_path / "solver.csv", delimiter=",", names=True, dtype=None,
+                         encoding=None)
+    failed = rows[rows["accepted"] == 0]
+    assert len(failed) >= 1 and all(r.startswith("mesh: ") for r in failed["reason"])
+    accepted = rows[rows["accepted"] == 1]
+    assert np.all(accepted["dt_s"] <= 0.005 + 1e-12)
+    assert np.all(accepted["mesh_jacobian_min"] > 0.9)        # the true guard's reading
+    assert accepted["t_s"][-1] == pytest.approx(0.03)
+
+    # and with too few retries: a stop that says where
+    cfg = config.load(CONFIGS / "seed_new.yaml", [*settings, "solver.max_retries=1"])
+    sim = Simulation(cfg, tmp_path / "stops", MPI.COMM_SELF, quiet=True)
+    monkeypatch.setattr(sim, "min_mesh_jacobian", lambda: (0.01, np.array([0.01, 0.002])))
+    with pytest.raises(SimulationStopped, match=r"fold near x = 0.01, y = 0.002 m.*1 halving"):
+        sim.run()
 
 
 # Published values: bench.TUREK_HRON (Turek & Hron 2006 / FEATFLOW). Tolerances are stated

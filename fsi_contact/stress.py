@@ -1,0 +1,616 @@
+"""Stability stress map: a grid of variations of one case, where it runs and where it breaks.
+
+`fsi-contact stress CASE.yaml --sweep key=v1,v2 [--sweep ...] -o OUTDIR`: the sweeps are
+crossed (a grid); without --sweep, the default studies of the case's contact method (each
+one or two sweeps, crossed). Every cell is a run of its own, in its own process and folder
+(OUTDIR/cells/<name>/run), with a wall-time limit; several side by side (--jobs) and each
+under mpirun (--ranks). A cell already done is read, not run again; one that was stopped
+is resumed from its checkpoint. Each cell's verdict (finished, or failed and why) and its
+numbers (Newton iterations, the mesh's det F, penetration, negative pressure, chattering,
+oscillation, slip, wall time) come from the run's own files, so a run made by hand is read
+the same way. Outputs: OUTDIR/stress.md (tables, heat maps), OUTDIR/stress.csv.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import json
+import math
+import os
+import platform
+import re
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import config
+from .workprecision import STOP_GRACE_S, Stopped, child_environment, read_table
+
+# ------------------------------------------------------------------------- the grid
+
+# Keys that are not one config key: each value becomes several --set assignments.
+VIRTUAL = {
+    "load": "scales the inlet pressure and the outflow velocity together",
+    "stiffness_ratio": "E_AL / E_PL, with E_PL kept",
+    "adaptive_rtol": "adaptive BDF with this time.rtol",
+}
+
+# The default studies per contact method: each is crossed within, the studies are not.
+DEFAULT_STUDIES = {
+    "transient_hertz": (
+        ("contact.penalty=1e6,1e7,1e8,1e9,1e10,1e11,1e12", "time.dt=0.002,0.01,0.05"),
+        ("contact.tau.kind=constant,previous_pressure",),
+        ("time.dt=1e-4,5e-4,0.002,0.01,0.05,0.1,0.5",),
+        ("adaptive_rtol=1e-2,1e-3,1e-4",),
+        ("mesh.refinement=0,1,2,3",),
+        ("stiffness_ratio=1,2.5,10,100",),
+        ("load=0.1,0.5,1,2,5",),
+        ("geometry.gap=0.001,0.002,0.003",),
+        ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
+        ("numerics.mesh_motion.kind=harmonic,winslow",),
+    ),
+    "default_augmented": (
+        ("contact.penalty=1e6,1e8,1e9,1e10,1e12",),
+        ("time.dt=0.25,0.5,1",),                   # the steady sweep's continuation step
+        ("mesh.refinement=0,1,2,3",),
+        ("stiffness_ratio=1,2.5,10,100",),
+        ("load=0.1,0.5,1,2,5",),
+        ("geometry.gap=0.001,0.002,0.003",),
+        ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
+        ("numerics.mesh_motion.kind=harmonic,winslow",),
+    ),
+}
+
+# What every cell writes: the per-step series (chattering, oscillation), no fields.
+CELL_OUTPUT = ("output.series=true", "output.fields=false")
+
+
+class StressError(config.ConfigError):
+    """A stress grid that cannot be run as asked."""
+
+
+@dataclass(frozen=True)
+class Sweep:
+    key: str
+    values: tuple[str, ...]
+
+
+def parse_sweep(text: str) -> Sweep:
+    key, sep, values = text.partition("=")
+    items = tuple(v.strip() for v in values.split(",") if v.strip())
+    if not sep or not key.strip() or not items:
+        raise StressError(f"--sweep {text!r}: expected KEY=V1,V2,... (e.g. "
+                          "contact.penalty=1e8,1e9)")
+    return Sweep(key.strip(), items)
+
+
+def assignments(key: str, value: str, base: config.Config) -> list[str]:
+    """The --set assignments of one swept value."""
+    if key not in VIRTUAL:
+        return [f"{key}={value}"]
+    try:
+        x = float(value)
+    except ValueError:
+        raise StressError(f"--sweep {key}: {value!r} is not a number") from None
+    if key == "adaptive_rtol":
+        return ["time.adaptive=true", f"time.rtol={value}"]
+    try:
+        if key == "stiffness_ratio":
+            e_pl = base.materials.leaflet_pl.young_modulus
+            return [f"materials.leaflet_al.young_modulus={x * e_pl!r}"]
+        b = base.boundary
+        b.inlet_pressure, b.outlet_velocity      # noqa: B018 (the scene must have both)
+    except AttributeError:
+        raise StressError(f"--sweep {key}: only for the two-leaflet scene (scene "
+                          f"{base.scene} has no leaflets or no inlet pressure and outflow)"
+                          ) from None
+    return [f"boundary.inlet_pressure.offset={x * b.inlet_pressure.offset!r}",
+            f"boundary.inlet_pressure.amplitude={x * b.inlet_pressure.amplitude!r}",
+            f"boundary.outlet_velocity.offset={x * b.outlet_velocity.offset!r}",
+            f"boundary.outlet_velocity.amplitude={x * b.outlet_velocity.amplitude!r}"]
+
+
+@dataclass
+class Cell:
+    study: int
+    values: tuple[tuple[str, str], ...]      # (swept key, value), in the study's order
+    overrides: tuple[str, ...]               # the --set assignments (base ones first)
+    name: str = ""                           # its folder under OUTDIR/cells
+    resolved: str = ""                       # its resolved config (cells that agree share)
+
+
+def _folder_name(pairs) -> str:
+    if not pairs:
+        return "baseline"
+    text = "__".join(f"{k.split('.')[-2] + '.' if k.count('.') > 1 else ''}"
+                     f"{k.split('.')[-1]}-{v}" for k, v in pairs)
+    return re.sub(r"[^A-Za-z0-9_.+-]", "_", text)
+
+
+def build_grid(case: Path, studies: list[list[Sweep]], base_overrides: list[str]
+               ) -> list[Cell]:
+    """Every cell of every study, checked (a typo or an impossible value is one message
+    naming the cell, before anything runs). Cells whose resolved configs agree share a
+    folder (the baseline is in every study once), named by what differs from the case."""
+    base = config.load(case, base_overrides)
+    base_resolved = json.dumps(dataclasses.asdict(base), sort_keys=True, default=str)
+    cells = []
+    for s, sweeps in enumerate(studies):
+        for values in itertools.product(*(sw.values for sw in sweeps)):
+            pairs = tuple(zip((sw.key for sw in sweeps), values, strict=True))
+            sets = [a for k, v in pairs for a in assignments(k, v, base)]
+            label = ", ".join(f"{k}={v}" for k, v in pairs)
+            try:
+                cfg = config.load(case, [*base_overrides, *sets])
+            except config.ConfigError as e:
+                raise StressError(f"stress cell {label}: {e}") from None
+            resolved = json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
+            differing = tuple((k, v) for k, v in pairs
+                              if config.load(case, [*base_overrides,
+                                                    *assignments(k, v, base)]) != base)
+            name = "baseline" if resolved == base_resolved else _folder_name(differing)
+            cells.append(Cell(s, pairs, (*base_overrides, *sets), name, resolved))
+    names: dict[str, str] = {}
+    for c in cells:                       # two different configs never share a name
+        while names.setdefault(c.name, c.resolved) != c.resolved:
+            c.name += "_"
+    return cells
+
+
+def default_studies(case: Path, base_overrides: list[str]) -> list[list[Sweep]]:
+    method = config.load(case, base_overrides).contact.method
+    if method not in DEFAULT_STUDIES:
+        raise StressError(f"{case}: no default stress grid for contact.method {method!r}; "
+                          "give the grid with --sweep KEY=V1,V2,...")
+    return [[parse_sweep(s) for s in study] for study in DEFAULT_STUDIES[method]]
+
+
+# ------------------------------------------------------------------------- running
+
+@dataclass
+class Verdict:
+    status: str           # finished | failed | timeout | interrupted
+    why: str              # a short class: Newton divergence, mesh folds, ...
+    message: str          # the run's own words
+    wall_s: float
+
+
+def _cell_dir(out: Path, cell: Cell) -> Path:
+    return out / "cells" / cell.name
+
+
+def _read_verdict(folder: Path) -> Verdict | None:
+    f = folder / "cell.json"
+    if not f.is_file():
+        return None
+    return Verdict(**json.loads(f.read_text()))
+
+
+def _write_verdict(folder: Path, v: Verdict) -> None:
+    tmp = folder / "cell.json.tmp"
+    tmp.write_text(json.dumps(dataclasses.asdict(v), indent=1) + "\n")
+    tmp.replace(folder / "cell.json")
+
+
+def classify(status: str, message: str) -> str:
+    """What stopped a run, from its message."""
+    if status == "finished":
+        return ""
+    if status == "timeout":
+        return "wall-time limit"
+    if status == "interrupted":
+        return "interrupted"
+    m = message.lower()
+    for pattern, why in (("fold", "mesh folds"),
+                         ("dt_min|time step collapse", "time-step collapse"),
+                         ("newton|diverged", "Newton divergence"),
+                         ("augmented|outer", "augmented-Lagrangian loop"),
+                         ("error:", "refused"), ("traceback|exception", "crash")):
+        if re.search(pattern, m):
+            return why
+    return "stopped"
+
+
+def _command(case: Path, cell: Cell, folder: Path, launcher: tuple[str, ...]) -> list[str]:
+    run = folder / "run"
+    checkpoints = run / "checkpoints"
+    if checkpoints.is_dir() and any(checkpoints.glob("step_*.h5")):
+        return [*launcher, sys.executable, "-m", "fsi_contact.cli", "resume", str(run)]
+    cmd = [*launcher, sys.executable, "-m", "fsi_contact.cli", "run", str(case.resolve()),
+           "-o", str(run), "--overwrite"]
+    for o in (*CELL_OUTPUT, *cell.overrides):
+        cmd += ["--set", o]
+    return cmd
+
+
+def _finish(folder: Path, returncode: int, wall: float, timed_out: bool) -> Verdict:
+    summary = folder / "run" / "summary.json"
+    stderr = (folder / "stderr.txt").read_text(errors="replace") \
+        if (folder / "stderr.txt").is_file() else ""
+    last = (stderr.strip().splitlines() or [""])[-1]
+    s = json.loads(summary.read_text()) if summary.is_file() else {}
+    if timed_out:
+        status = "timeout"
+        message = f"wall-time limit; {s.get('message', last)}"
+    elif returncode == 0 and s.get("status") == "completed":
+        status, message = "finished", ""
+    elif s.get("status") == "interrupted":
+        status, message = "interrupted", s.get("message", last)
+    else:
+        status = "failed"
+        message = s.get("message") or last or f"exit status {returncode}"
+    prior = _read_verdict(folder)               # a resumed cell: add the earlier wall time
+    if prior and prior.status in ("interrupted", "timeout"):
+        wall += prior.wall_s
+    return Verdict(status, classify(status, message), message, wall)
+
+
+def run_cells(case: Path, out: Path, cells: list[Cell], jobs: int, limit_s: float,
+              launcher: tuple[str, ...] = (), rerun: bool = False, say=print) -> None:
+    """Run the cells not done yet, `jobs` at a time. A stop of this process (Ctrl-C,
+    SIGTERM, SIGHUP) is passed on to every running cell as SIGTERM and waited for (each
+    stops after its step with a checkpoint, resumed next time); a cell past its limit is
+    stopped the same way and counted as a timeout."""
+    todo, seen = [], set()
+    for c in cells:
+        folder = _cell_dir(out, c)
+        v = _read_verdict(folder)
+        if c.name in seen or (v and v.status != "interrupted"
+                              and not (rerun and v.status != "finished")):
+            seen.add(c.name)
+            continue
+        seen.add(c.name)
+        todo.append(c)
+    say(f"stress: {len(seen)} cells, {len(seen) - len(todo)} already done, {len(todo)} to "
+        f"run ({jobs} at a time, each up to {limit_s:g} s)")
+    asked = []
+
+    def stop(signum, frame):
+        asked.append(signal.Signals(signum).name)
+
+    handled = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    previous = {s: signal.signal(s, stop) for s in handled}
+    running: dict[subprocess.Popen, tuple[Cell, float, bool]] = {}
+    try:
+        while (todo or running) and not asked:
+            while todo and len(running) < jobs:
+                c = todo.pop(0)
+                folder = _cell_dir(out, c)
+                folder.mkdir(parents=True, exist_ok=True)
+                (folder / "cell.yaml").write_text(
+                    "# the cell's overrides of " + str(case) + "\n"
+                    + "".join(f"- {o}\n" for o in c.overrides))
+                with open(folder / "stdout.txt", "w") as so, \
+                        open(folder / "stderr.txt", "w") as se:
+                    p = subprocess.Popen(_command(case, c, folder, launcher), stdout=so,
+                                         stderr=se, env=child_environment(),
+                                         start_new_session=True)
+                running[p] = (c, time.perf_counter(), False)
+            time.sleep(0.2)
+            for p, (c, t0, late) in list(running.items()):
+                wall = time.perf_counter() - t0
+                if p.poll() is not None:
+                    del running[p]
+                    v = _finish(_cell_dir(out, c), p.returncode, wall, late)
+                    _write_verdict(_cell_dir(out, c), v)
+                    say(f"  {c.name:48s} {v.status:9s} {v.wall_s:7.1f} s  {v.why}")
+                elif not late and wall > limit_s:
+                    p.send_signal(signal.SIGTERM)          # stops after its step, saved
+                    running[p] = (c, t0, True)
+                elif late and wall > limit_s + STOP_GRACE_S:
+                    p.kill()
+    finally:
+        for p in running:                           # asked to stop: pass it on and wait
+            p.send_signal(signal.SIGTERM)
+        for p, (c, t0, _) in running.items():
+            try:
+                p.wait(timeout=STOP_GRACE_S)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+            folder = _cell_dir(out, c)
+            _write_verdict(folder, Verdict("interrupted", "interrupted",
+                                           "the stress run was stopped; resumed next time",
+                                           time.perf_counter() - t0))
+        for s, h in previous.items():
+            signal.signal(s, h)
+    if asked:
+        raise Stopped(asked[0])
+
+
+# ------------------------------------------------------------------------- analysis
+
+HF_WINDOW_S = 0.05        # the contact force's "smooth part": a running mean over 50 ms,
+                          # so "high frequency" is above ~20 Hz (the flutter is 100-120 Hz)
+OSCILLATION_S = 2.0       # the dominant oscillation: over the last 2 s of contact
+
+
+def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
+    """Chattering and oscillation of the contact force F(t) (N/m, at every step):
+    - open_fraction: steps after the first contact with F = 0 (bouncing);
+    - hf: rms of F minus its 50-ms running mean, over the mean of F, after the first contact;
+    - reversals_per_s: sign changes of dF/dt per second of contact (a ramp: ~0);
+    - f_dom_Hz, amplitude: the largest spectral peak of F (trend removed) over the last 2 s
+      of contact, and its amplitude over the mean of F there.
+    NaN where the contact never closes or the sampling cannot tell."""
+    out = dict(onset_s=math.nan, open_fraction=math.nan, hf=math.nan,
+               reversals_per_s=math.nan, f_dom_Hz=math.nan, amplitude=math.nan)
+    on = force > 0
+    if t.size < 3 or not on.any():
+        return out
+    i0 = int(np.argmax(on))
+    t, force = t[i0:], force[i0:]
+    out["onset_s"] = float(t[0])
+    out["open_fraction"] = float(np.mean(force <= 0))
+    duration = t[-1] - t[0]
+    if duration <= 0 or t.size < 5:
+        return out
+    slope = np.sign(np.diff(force))
+    slope = slope[slope != 0]
+    out["reversals_per_s"] = float(np.count_nonzero(np.diff(slope)) / duration)
+    dt = min(float(np.median(np.diff(t))), HF_WINDOW_S / 5)
+    tu = np.arange(t[0], t[-1], dt)
+    fu = np.interp(tu, t, force)
+    mean = float(np.mean(fu))
+    width = max(int(round(HF_WINDOW_S / dt)), 1)
+    if fu.size > 2 * width and mean > 0:
+        smooth = np.convolve(fu, np.ones(width) / width, mode="valid")
+        lead = (width - 1) // 2
+        rest = fu[lead:lead + smooth.size] - smooth
+        out["hf"] = float(np.sqrt(np.mean(rest**2)) / mean)
+    last = tu >= tu[-1] - min(OSCILLATION_S, duration / 2)
+    tl, fl = tu[last], fu[last]
+    if tl.size >= 16 and np.mean(fl) > 0:
+        trend = np.polyval(np.polyfit(tl - tl[0], fl, 2), tl - tl[0])
+        window = np.hanning(tl.size)
+        padded = 8 * tl.size              # zero-padded: a peak between bins loses < 1 %
+        spectrum = np.abs(np.fft.rfft((fl - trend) * window, padded))
+        freq = np.fft.rfftfreq(padded, dt)
+        band = freq >= 2.0 / (tl[-1] - tl[0])          # at least two periods in the window
+        if band.any():
+            k = int(np.argmax(np.where(band, spectrum, -1.0)))
+            out["f_dom_Hz"] = float(freq[k])
+            out["amplitude"] = float(2 * spectrum[k] / window.sum() / np.mean(fl))
+    return out
+
+
+def analyse(folder: Path) -> dict[str, float]:
+    """The numbers of one run folder (finished or not)."""
+    m: dict[str, float] = {}
+    summary = folder / "summary.json"
+    s = json.loads(summary.read_text()) if summary.is_file() else {}
+    m["t_reached_s"] = float(s.get("t_s", math.nan))
+    m["t_end_s"] = float(s.get("t_end_s", math.nan))
+    m["unknowns"] = float(s.get("unknowns", math.nan))
+    solver = read_table(folder / "solver.csv") if (folder / "solver.csv").is_file() else {}
+    if solver:
+        ok = solver["accepted"] == 1
+        n = solver["newton_iterations"][ok]
+        m["steps"] = float(ok.sum())
+        m["rejected"] = float((~ok).sum())
+        m["newton_mean"] = float(np.mean(n)) if n.size else math.nan
+        m["newton_max"] = float(np.max(n)) if n.size else math.nan
+        m["dt_min_s"] = float(np.min(solver["dt_s"][ok])) if ok.any() else math.nan
+        if "mesh_jacobian_min" in solver:
+            m["det_F_min"] = float(np.nanmin(solver["mesh_jacobian_min"][ok])) \
+                if ok.any() else math.nan
+        if "gap_min_m" in solver and ok.any():
+            m["penetration_m"] = max(0.0, -float(np.nanmin(solver["gap_min_m"][ok])))
+    series = read_table(folder / "series.csv") if (folder / "series.csv").is_file() else {}
+    if series and "contact_force_N_per_m" in series:
+        m["contact_pressure_min_Pa"] = float(np.nanmin(series["contact_pressure_min_Pa"]))
+        m["contact_pressure_peak_Pa"] = float(np.nanmax(series["contact_pressure_max_Pa"]))
+        if "contact_slip_max_m" in series:
+            m["slip_max_m"] = float(np.nanmax(series["contact_slip_max_m"]))
+        m |= contact_history(series["t_s"], series["contact_force_N_per_m"])
+    return m
+
+
+@dataclass
+class Result:
+    cell: Cell
+    verdict: Verdict
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def chattering(self) -> bool:
+        """A contact force that bounces open or whose >20 Hz part is over 1 % of its mean."""
+        hf, open_ = self.metrics.get("hf", math.nan), self.metrics.get("open_fraction", 0.0)
+        return (math.isfinite(hf) and hf > 0.01) or (math.isfinite(open_) and open_ > 0.01)
+
+    @property
+    def safe(self) -> bool:
+        return (self.verdict.status == "finished" and not self.chattering
+                and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
+
+
+def collect(out: Path, cells: list[Cell]) -> list[Result]:
+    results = []
+    for c in cells:
+        folder = _cell_dir(out, c)
+        v = _read_verdict(folder) or Verdict("not run", "", "", math.nan)
+        results.append(Result(c, v, analyse(folder / "run") if (folder / "run").is_dir()
+                              else {}))
+    return results
+
+
+# ------------------------------------------------------------------------- report
+
+COLUMNS = (("newton_mean", "Newton/step", "{:.2f}", 1.0), ("newton_max", "max", "{:.0f}", 1.0),
+           ("rejected", "retried", "{:.0f}", 1.0), ("det_F_min", "min det F", "{:.2f}", 1.0),
+           ("penetration_m", "penetration mm", "{:.3g}", 1e3),
+           ("contact_pressure_peak_Pa", "peak p kPa", "{:.4g}", 1e-3),
+           ("contact_pressure_min_Pa", "min p Pa", "{:.3g}", 1.0),
+           ("open_fraction", "open after onset %", "{:.1f}", 100.0),
+           ("hf", ">20 Hz part %", "{:.2f}", 100.0),
+           ("reversals_per_s", "dF/dt reversals /s", "{:.1f}", 1.0),
+           ("f_dom_Hz", "f_dom Hz", "{:.1f}", 1.0), ("amplitude", "amp. %", "{:.2f}", 100.0),
+           ("slip_max_m", "slip µm", "{:.3g}", 1e6),
+           ("t_reached_s", "t reached s", "{:.4g}", 1.0))
+
+
+def _cell_text(r: Result, key: str, fmt: str, scale: float) -> str:
+    x = r.metrics.get(key, math.nan)
+    return fmt.format(x * scale) if isinstance(x, float) and math.isfinite(x) else "-"
+
+
+def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
+    keys = [s.key for s in study]
+    head = [*keys, "status", "why", "wall s", *(c[1] for c in COLUMNS)]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in results:
+        values = [v for _, v in r.cell.values]
+        wall = f"{r.verdict.wall_s:.1f}" if math.isfinite(r.verdict.wall_s) else "-"
+        status = r.verdict.status + (" (chattering)" if r.chattering and
+                                     r.verdict.status == "finished" else "")
+        lines.append("| " + " | ".join([*values, status, r.verdict.why or "", wall,
+                                        *(_cell_text(r, k, fmt, scale)
+                                          for k, _, fmt, scale in COLUMNS)])
+                     + " |")
+    return lines
+
+
+STATUS_COLOUR = {"finished": 2, "timeout": 1, "failed": 0, "interrupted": 1, "not run": 1}
+
+
+def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | None:
+    """Three panels over the study's (one or two) swept parameters: verdict, mean Newton
+    iterations per step, and the contact force's >20 Hz part."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    rows = study[1] if len(study) > 1 else Sweep("", ("",))
+    cols = study[0]
+    shape = (len(rows.values), len(cols.values))
+    grids = {k: np.full(shape, np.nan) for k in ("status", "newton", "hf")}
+    for r in results:
+        vals = dict(r.cell.values)
+        i = rows.values.index(vals[rows.key]) if rows.key else 0
+        j = cols.values.index(vals[cols.key])
+        grids["status"][i, j] = STATUS_COLOUR.get(r.verdict.status, 1) \
+            - (0.5 if r.verdict.status == "finished" and r.chattering else 0)
+        grids["newton"][i, j] = r.metrics.get("newton_mean", np.nan)
+        grids["hf"][i, j] = 100 * r.metrics.get("hf", np.nan)
+    fig, axes = plt.subplots(1, 3, figsize=(4 + 1.1 * shape[1] * 3, 1.6 + 0.5 * shape[0]),
+                             squeeze=False)
+    titles = {"status": "verdict (green finished, yellow chattering,\norange timeout, red failed)",
+              "newton": "Newton iterations per step", "hf": "contact force >20 Hz part, %"}
+    cmaps = {"status": matplotlib.colors.ListedColormap(["#d62728", "#ff7f0e", "#ffdd57",
+                                                         "#2ca02c"]),
+             "newton": "viridis", "hf": "YlOrRd"}
+    for ax, (k, g) in zip(axes[0], grids.items(), strict=True):
+        kw = dict(vmin=0, vmax=2) if k == "status" else {}
+        ax.imshow(g, cmap=cmaps[k], aspect="auto", **kw)
+        ax.set_xticks(range(shape[1]), cols.values, rotation=45, fontsize=7)
+        ax.set_yticks(range(shape[0]), rows.values, fontsize=7)
+        ax.set_xlabel(cols.key, fontsize=8)
+        if rows.key:
+            ax.set_ylabel(rows.key, fontsize=8)
+        ax.set_title(titles[k], fontsize=8)
+        if k != "status":
+            for (i, j), x in np.ndenumerate(g):
+                if math.isfinite(x):
+                    ax.text(j, i, f"{x:.2g}", ha="center", va="center", fontsize=7,
+                            color="w" if k == "newton" else "k")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png
+
+
+def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[str]:
+    """Per one-parameter study: the values where the run finished without chattering."""
+    lines = []
+    for study, results in zip(studies, by_study, strict=True):
+        if len(study) != 1:
+            continue
+        safe = [r.cell.values[0][1] for r in results if r.safe]
+        bad = [f"{r.cell.values[0][1]} ({r.verdict.why or 'chattering'})" for r in results
+               if not r.safe]
+        lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'none'}"
+                     + (f"; not at {', '.join(bad)}" if bad else ""))
+    return lines
+
+
+def _machine() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    return (f"{platform.node()}, {os.cpu_count()} cores, {platform.machine()}, "
+            f"load average {load:.2f} at the report")
+
+
+def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[Cell],
+                 command: str, limit_s: float) -> Path:
+    results = collect(out, cells)
+    by_study = [[r for r in results if r.cell.study == s] for s in range(len(studies))]
+    lines = [f"# Stress map of {case.name}", "",
+             f"Command: `{command}`  ", f"Machine: {_machine()}; each cell up to {limit_s:g} s "
+             "wall time; wall times of cells run side by side share the machine.", "",
+             "A cell is *safe* when it finished, its contact force has no >20 Hz part over "
+             "1 % of its mean and no open steps after the first contact (chattering), and no "
+             "contact pressure is negative. The >20 Hz part is the rms of F minus its 50-ms "
+             "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
+             "of F over its last 2 s of contact (a physical oscillation shows the same "
+             "f_dom under dt refinement; chattering does not). Slip: the largest tangential "
+             "distance between a loaded contact node and its (fixed) partner point.", "",
+             "## Envelope", "", *envelope(studies, by_study), ""]
+    rows = []
+    for s, (study, rs) in enumerate(zip(studies, by_study, strict=True)):
+        title = " x ".join(sw.key for sw in study)
+        lines += [f"## {s + 1}. {title}", ""]
+        png = heat_map(study, rs, out / f"stress_{s + 1}.png")
+        if png:
+            lines += [f"![{title}]({png.name})", ""]
+        lines += [*study_table(study, rs), ""]
+        failures = [r for r in rs if r.verdict.status not in ("finished",)]
+        for r in failures:
+            label = ", ".join(f"{k}={v}" for k, v in r.cell.values)
+            lines.append(f"- {label}: {r.verdict.status}: {r.verdict.message}")
+        if failures:
+            lines.append("")
+        for r in rs:
+            rows.append({"study": s + 1, "cell": r.cell.name,
+                         **{k: v for k, v in r.cell.values}, "status": r.verdict.status,
+                         "why": r.verdict.why, "wall_s": r.verdict.wall_s,
+                         "chattering": int(r.chattering), **r.metrics,
+                         "message": r.verdict.message})
+    md = out / "stress.md"
+    tmp = md.with_suffix(".md.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(md)
+    names = list(dict.fromkeys(k for r in rows for k in r))
+    tmp = out / "stress.csv.tmp"
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, names)
+        w.writeheader()
+        w.writerows(rows)
+    tmp.replace(out / "stress.csv")
+    return md
+
+
+def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], jobs: int,
+           limit_s: float, ranks: int, rerun: bool, command: str, say=print) -> Path:
+    if not case.is_file():
+        raise StressError(f"{case}: no such case file")
+    if jobs < 1 or ranks < 1 or not limit_s > 0:
+        raise StressError("--jobs and --ranks must be >= 1 and --limit > 0")
+    studies = [[parse_sweep(s) for s in sweeps]] if sweeps else \
+        default_studies(case, base_overrides)
+    cells = build_grid(case, studies, base_overrides)
+    out.mkdir(parents=True, exist_ok=True)
+    launcher = ("mpirun", "-n", str(ranks)) if ranks > 1 else ()
+    try:
+        run_cells(case, out, cells, jobs, limit_s, launcher, rerun, say)
+    finally:                          # the report of what is done, also after a stop
+        md = write_report(out, case, studies, cells, command, limit_s)
+    return md

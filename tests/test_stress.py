@@ -1,0 +1,118 @@
+"""`fsi-contact stress`: a small grid runs, every cell gets a verdict (impossible ones as
+failed with their reason, a slow one as a timeout), a second call runs nothing again; and
+the chattering/oscillation numbers on signals whose answer is known."""
+
+import csv
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from fsi_contact import stress
+
+from .conftest import BIN, CONFIGS
+
+
+def _stress(out, *args, env):
+    return subprocess.run([str(BIN / "fsi-contact"), "stress", str(CONFIGS / "seed_new.yaml"),
+                           "-o", str(out), *args], capture_output=True, text=True, env=env,
+                          timeout=900)
+
+
+def _rows(out):
+    with open(out / "stress.csv", newline="") as f:
+        return {r["cell"]: r for r in csv.DictReader(f)}
+
+
+def test_a_small_grid_reports_every_cell_and_why_the_impossible_ones_failed(tmp_path, cli_env):
+    """2 x 2: the paper's loads and 100 times them (the leaflets are pushed until the mesh
+    is about to fold and Newton fails at t = 0.47 s), at two fixed steps."""
+    out = tmp_path / "map"
+    p = _stress(out, "--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02",
+                "--set", "time.end=0.6", "--set", "output.interval=0.3", "--jobs", "2",
+                env=cli_env)
+    assert p.returncode == 0, p.stderr
+    rows = _rows(out)
+    assert set(rows) == {"baseline", "load-100", "dt-0.02", "load-100__dt-0.02"}
+    for name in ("baseline", "dt-0.02"):
+        assert rows[name]["status"] == "finished"
+        assert float(rows[name]["t_reached_s"]) == pytest.approx(0.6)
+        assert 1 <= float(rows[name]["newton_mean"]) <= 25
+        assert float(rows[name]["det_F_min"]) > 0.5
+    for name in ("load-100", "load-100__dt-0.02"):
+        r = rows[name]
+        assert r["status"] == "failed" and r["why"] in ("Newton divergence", "mesh folds")
+        assert float(r["t_reached_s"]) < 0.6 and "stopped at t =" in r["message"]
+        assert float(r["det_F_min"]) < 0.1          # the guard saw the mesh close to folding
+        assert "Traceback" not in (out / "cells" / name / "stderr.txt").read_text()
+    md = (out / "stress.md").read_text()
+    assert md.count("| failed |") == 2 and md.count("| finished") == 2
+    assert (out / "stress_1.png").is_file()
+
+    again = _stress(out, "--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02",
+                    "--set", "time.end=0.6", "--set", "output.interval=0.3", env=cli_env)
+    assert again.returncode == 0 and "4 already done, 0 to run" in again.stdout
+
+
+def test_a_cell_past_its_limit_is_stopped_saved_and_resumed(tmp_path, cli_env):
+    out = tmp_path / "map"
+    p = _stress(out, "--sweep", "time.dt=0.01", "--limit", "4", env=cli_env)
+    assert p.returncode == 0, p.stderr
+    row = _rows(out)["baseline"]
+    assert row["status"] == "timeout" and row["why"] == "wall-time limit"
+    assert 0 < float(row["t_reached_s"]) < 10.0
+    run = out / "cells" / "baseline" / "run"
+    assert any((run / "checkpoints").glob("step_*.h5"))
+    p = _stress(out, "--sweep", "time.dt=0.01", "--set", "time.end=10", "--rerun",
+                "--limit", "600", env=cli_env)
+    assert p.returncode == 0, p.stderr
+    row = _rows(out)["baseline"]
+    assert row["status"] == "finished" and float(row["t_reached_s"]) == pytest.approx(10.0)
+    assert json.loads((run / "summary.json").read_text())["restarts"] == 1
+
+
+def test_a_bad_grid_is_one_message_before_anything_runs(tmp_path, cli_env):
+    for args, words in ((["--sweep", "contact.penaltty=1e9"], "did you mean"),
+                        (["--sweep", "time.dt=0.01,20"], "time.dt=20"),
+                        (["--sweep", "load"], "expected KEY=V1,V2"),
+                        (["--sweep", "load=x"], "not a number")):
+        p = _stress(tmp_path / "map", *args, env=cli_env)
+        assert p.returncode != 0 and words in p.stderr and "Traceback" not in p.stderr, \
+            (args, p.stderr)
+    assert not (tmp_path / "map" / "cells").exists()
+
+
+T = np.arange(0.0, 4.0, 1e-3)
+
+
+def _ramp(t, onset=1.0):
+    return np.where(t >= onset, 50.0 * (t - onset) + 1.0, 0.0)
+
+
+def test_a_smooth_contact_force_is_not_chattering():
+    h = stress.contact_history(T, _ramp(T))
+    assert h["onset_s"] == pytest.approx(1.0)
+    assert h["open_fraction"] == 0 and h["hf"] < 1e-3 and h["reversals_per_s"] == 0
+
+
+def test_a_107_hz_oscillation_is_measured():
+    """3 % of the mean at 107 Hz (the undamped scene's flutter): >20 Hz part 3 %/sqrt 2."""
+    f = _ramp(T)
+    mean = f[T >= 1.0].mean()
+    force = np.where(f > 0, f + 0.03 * mean * np.sin(2 * np.pi * 107 * T), 0.0)
+    h = stress.contact_history(T, force)
+    assert h["hf"] == pytest.approx(0.03 / math.sqrt(2), rel=0.15)
+    assert h["f_dom_Hz"] == pytest.approx(107, abs=1.0)
+    last = T >= T[-1] - 1.5                          # the last 2 s of contact, or half of it
+    assert h["amplitude"] == pytest.approx(0.03 * mean / f[last].mean(), rel=0.05)
+    assert h["reversals_per_s"] > 150                 # two per period
+
+
+def test_a_bouncing_contact_is_chattering():
+    force = _ramp(T) * (np.sin(2 * np.pi * 30 * T) > -0.5)     # opens a third of the time
+    h = stress.contact_history(T, force)
+    assert h["open_fraction"] == pytest.approx(1 / 3, abs=0.05)
+    r = stress.Result(None, stress.Verdict("finished", "", "", 1.0), h)
+    assert r.chattering and not r.safe
