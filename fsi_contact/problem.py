@@ -138,7 +138,7 @@ class Problem:
         s_mesh = 1.0 / sc.length
 
         F = 0
-        self.F_fluid_momentum = None
+        self.F_fluid_momentum = self.F_stabilisation = None
         if ph.fluid:
             mat = scene.fluid(cfg)
             rho, mu = mat.density, mat.viscosity
@@ -147,12 +147,16 @@ class Problem:
             mom = fluid.momentum(v, p, d, w_mesh, dvdt, psi, rho, mu, dxf)
             st = cfg.numerics.stabilisation
             h = self.cell_size
+            self.F_stabilisation = None          # kept apart for the energy balance
             if st.kind == "streamline_diffusion":
-                mom += fluid.streamline_diffusion(v, d, w_mesh, psi, rho, h, st.tuning,
-                                                  sc.velocity, dxf)
+                self.F_stabilisation = fluid.streamline_diffusion(
+                    v, d, w_mesh, psi, rho, h, st.tuning, sc.velocity, dxf)
             elif st.kind == "supg":
-                mom += fluid.supg(v, p, d, w_mesh, dvdt, psi, rho, mu, h,
-                                  self.dt if self.transient else None, dxf, sc.velocity)
+                self.F_stabilisation = fluid.supg(v, p, d, w_mesh, dvdt, psi, rho, mu, h,
+                                                  self.dt if self.transient else None, dxf,
+                                                  sc.velocity)
+            if self.F_stabilisation is not None:
+                mom += self.F_stabilisation
             self.F_fluid_momentum = mom
             F += s_mom * mom + s_cont * fluid.continuity(v, d, q, dxf)
         self.accelerations = []

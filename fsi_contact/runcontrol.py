@@ -68,7 +68,8 @@ class RunControl:
             kind=kind, t=sim.t, steps=sim.steps, newton=sim.newton, rejected=sim.rejected,
             w=pb.w.x.array.copy(), tau=tau, stepper=stepper.state(),
             solver=sim.solver.reuse_state(), outputs=outputs, wall=self.wall(),
-            config=self.config_yaml, ranks=self.comm.size)
+            config=self.config_yaml, ranks=self.comm.size,
+            extra={"energy": sim.energy.previous})
 
     def safe_point(self, stepper, kind: str = "transient") -> None:
         """Collective, once per step: stop, or checkpoint, where every rank agrees."""
@@ -126,6 +127,7 @@ class RunControl:
         if rec.tau is not None:
             pb.contact.tau.x.array[:] = rec.tau
         pb.set_time(rec.t)
+        sim.energy.previous = rec.extra.get("energy")
         sim.t, sim.steps, sim.newton, sim.rejected = rec.t, rec.steps, rec.newton, rec.rejected
         self.previous_wall = rec.wall
         self.restarts = self._summary().get("restarts", 0) + 1

@@ -99,6 +99,13 @@ class Simulation:
             cols += ["contact_pressure_max_Pa", "gap_min_m"]
         if self.sm.physics.mesh_motion:            # per step: how close the mesh is to folding
             cols += ["mesh_jacobian_min"]
+        from .energy import COLUMNS as ENERGY_COLUMNS
+        from .energy import EnergyBalance
+
+        self.energy = EnergyBalance(self.problem)
+        if self.energy.active:                     # per step: is energy being created?
+            cols += ENERGY_COLUMNS
+        self.energy_row: dict[str, float] = {}
         self.last_jacobian = math.nan
         self.solver_table = self._table("solver.csv", cols) if outdir else None
         names = list(self.quantities.names)
@@ -294,6 +301,8 @@ class Simulation:
                                          targets, self.error_norm, algebraic)
         if not self.control.resume(stepper):
             self.write_output(0.0)
+        if self.energy.previous is None:     # a fresh run (a resumed one has it back)
+            self.energy.start()
         self._t_start = self.t
         backup = pb.snapshot()
         while not stepper.done(end):
@@ -323,6 +332,7 @@ class Simulation:
                              seconds_error)
                 continue
             self.t = trial.t
+            self.energy_row = self.energy.after_step(trial.h)
             self._accept_contact_state()
             backup = pb.snapshot()
             self.steps += 1
@@ -457,6 +467,8 @@ class Simulation:
                 row["contact_pressure_max_Pa"] = row["gap_min_m"] = math.nan
         if self.sm.physics.mesh_motion:
             row["mesh_jacobian_min"] = self.last_jacobian if accepted else math.nan
+        if self.energy.active:
+            row |= self.energy_row if accepted else dict.fromkeys(self.energy.columns, math.nan)
         self.solver_table.write(row)
 
     def _progress(self, trial, info, verdict):

@@ -212,7 +212,7 @@ def classify(status: str, message: str) -> str:
                          ("dt_min|time step collapse", "time-step collapse"),
                          ("newton|diverged", "Newton divergence"),
                          ("augmented|outer", "augmented-Lagrangian loop"),
-                         ("error:", "refused"), ("traceback|exception", "crash")):
+                         ("traceback|exception", "crash"), ("error:", "refused")):
         if re.search(pattern, m):
             return why
     return "stopped"

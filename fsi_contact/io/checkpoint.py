@@ -255,6 +255,12 @@ def _write_file(path: Path, rec: Record, keys, data, mesh: dict) -> None:
             out = f.require_group("outputs")
             for k, v in rec.outputs.items():
                 out.attrs[k] = v
+            energy = rec.extra.get("energy")
+            if energy is not None:              # the energy balance's last step (energy.py)
+                g = f.require_group("energy")
+                g.attrs["energy"] = energy[0]
+                for k, v in energy[1].items():
+                    g.attrs[k] = v
             for k, v in mesh.items():
                 f[f"mesh/{k}"] = v
         atomic.fsync_file(tmp)
@@ -331,7 +337,8 @@ def read(meta: Meta, names: DofNames) -> Record:
                    "stepper": dict(f["stepper"].attrs),
                    "solver": {"attrs": dict(f["solver"].attrs),
                               "points": {w: dict(f["solver"][w].attrs)
-                                         for w in ("kept", "first") if w in f["solver"]}}}
+                                         for w in ("kept", "first") if w in f["solver"]}},
+                   "energy": dict(f["energy"].attrs) if "energy" in f else None}
     raw = comm.bcast(raw, root=0)
     where = names.locate(raw["keys"])
     data = raw["data"]
@@ -364,7 +371,14 @@ def read(meta: Meta, names: DofNames) -> Record:
                   rejected=int(a["rejected"]), w=local("state"), tau=local_tau("tau"),
                   stepper=stepper, solver=solver, outputs=dict(meta.outputs),
                   wall=float(a["wall_seconds"]), config=str(a["config"]),
-                  ranks=int(a["ranks"]))
+                  ranks=int(a["ranks"]), extra={"energy": _energy(raw["energy"])})
+
+
+def _energy(attrs: dict | None):
+    if attrs is None:
+        return None
+    powers = {k: float(v) for k, v in attrs.items() if k != "energy"}
+    return float(attrs["energy"]), powers
 
 
 def mesh_arrays(sm) -> dict | None:

@@ -1,0 +1,143 @@
+"""The mechanical energy balance of a transient run, per step (solver.csv).
+
+Testing the momentum equations with the velocity itself gives, for the whole domain
+(fluid in ALE form, structure, contact), per unit depth:
+
+  d/dt (K + W) = P_loads + P_reactions + P_contact + P_body
+                 - D_viscous - D_stabilisation - D_damping
+                 - (kinetic energy carried out through the inlets and outlets)
+                 + (the discrete divergence terms: int J p div v, int rho/2 |v|^2 J div v)
+
+K the kinetic energy (fluid: rho J |v|^2 / 2 on the reference cells; the ALE terms of the
+convective form and of dJ/dt cancel), W the structure's St Venant-Kirchhoff strain energy,
+P_reactions the power of the forces that hold the prescribed velocities (the fluid momentum
+residual at those rows), P_contact the power of the contact tractions on both bodies.
+Each step: error = (K + W)_{n+1} - (K + W)_n - dt (P_n + P_{n+1}) / 2, over the energy that
+flowed in that step (the sum of |each term|, trapezoidal). It is the time discretisation's
+energy error (BDF damps: negative; an unstable step creates energy: positive) plus the
+Newton tolerance; a run going unstable shows it before it blows up.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import ufl
+from dolfinx import fem
+from mpi4py import MPI
+
+from .conditions import BodyForce, NormalPressure
+from .physics import solid
+from .physics.kinematics import deformation_gradient, div_x, grad_x, green_strain, nanson
+from .tags import FACET_TAGS
+
+COLUMNS = ["energy_J_per_m", "power_W_per_m", "energy_error"]
+
+
+class EnergyBalance:
+    columns = COLUMNS
+
+    def __init__(self, problem):
+        pb = self.problem = problem
+        self.active = pb.transient and "v" in pb.index
+        self.previous = None      # (K + W, the power terms) after the last accepted step
+        if not self.active:
+            return
+        cfg, scene = pb.cfg, pb.scene
+        v, d, p = pb.field("v"), pb.field("d"), pb.field("p")
+        F = deformation_gradient(d)
+        J = ufl.det(F)
+        # the velocity alone, as a state: the residual's action on it is the power
+        self.velocity_state = fem.Function(pb.W)
+        self._v_dofs = np.asarray(pb.collapsed["v"][1])
+        energy, terms = 0, {}
+        if pb.physics.fluid:
+            rho, mu = scene.fluid(cfg).density, scene.fluid(cfg).viscosity
+            dxf = pb.cells("fluid")
+            energy += 0.5 * rho * J * ufl.inner(v, v) * dxf
+            D = ufl.sym(grad_x(v, F))
+            terms["viscous"] = -2 * mu * J * ufl.inner(D, D) * dxf
+            terms["divergence"] = J * div_x(v, F) * (p + 0.5 * rho * ufl.inner(v, v)) * dxf
+            ports = tuple(t for n, t in FACET_TAGS.items() if n.startswith(("inlet", "outlet")))
+            N = ufl.FacetNormal(pb.mesh)
+            terms["kinetic_flux"] = -0.5 * rho * ufl.inner(v, v) * ufl.inner(v, N) * pb.ds(ports)
+            if pb.F_stabilisation is not None:
+                terms["stabilisation"] = -ufl.action(pb.F_stabilisation, self.velocity_state)
+        if pb.physics.structure:
+            loads = [c for c in scene.loads(cfg) if isinstance(c, BodyForce)]
+            for name, mat in scene.solids(cfg).items():
+                lmbda, mu_s = solid.lame(mat.young_modulus, mat.poisson_ratio)
+                dxs = pb.cells(name)
+                E = green_strain(deformation_gradient(d))
+                energy += 0.5 * mat.density * ufl.inner(v, v) * dxs
+                energy += (0.5 * lmbda * ufl.tr(E) ** 2 + mu_s * ufl.inner(E, E)) * dxs
+                if mat.damping:
+                    Ed = ufl.sym(deformation_gradient(d).T * ufl.grad(v))
+                    terms.setdefault("damping", 0)
+                    terms["damping"] -= mat.damping * (lmbda * ufl.tr(Ed) ** 2 + 2 * mu_s
+                                                       * ufl.inner(Ed, Ed)) * dxs
+                for (g, _), c in zip(pb.accelerations, loads, strict=True):
+                    if name in c.cells:
+                        terms.setdefault("body", 0)
+                        terms["body"] += mat.density * ufl.inner(g, v) * dxs
+        N = ufl.FacetNormal(pb.mesh)
+        pressure_loads = [c for c in scene.loads(cfg) if isinstance(c, NormalPressure)]
+        for (P, _), c in zip(pb.pressures, pressure_loads, strict=True):
+            ids = tuple(FACET_TAGS[n] for n in c.facets)
+            terms.setdefault("loads", 0)
+            terms["loads"] -= P * ufl.inner(nanson(F, N), v) * pb.ds(ids)
+        if pb.contact is not None:
+            s_mom = 1.0 / (scene.scales(cfg).stress * scene.scales(cfg).length)
+            terms["contact"] = (-1.0 / s_mom) * ufl.action(pb.contact.F, self.velocity_state)
+        self.energy_form = fem.form(energy)
+        self.term_forms = {k: fem.form(t) for k, t in terms.items()}
+        self._fixed_v = self._prescribed_velocity_dofs()
+
+    def _prescribed_velocity_dofs(self) -> np.ndarray:
+        """Local (owned) state indices of the velocity dofs with a Dirichlet condition."""
+        pb = self.problem
+        n_owned = pb.W.dofmap.index_map.size_local * pb.W.dofmap.index_map_bs
+        v_set = set(self._v_dofs.tolist())
+        found = []
+        for bc in pb.bcs:
+            dofs = bc.dof_indices()[0]
+            found.append(dofs[np.isin(dofs, list(v_set)) & (dofs < n_owned)])
+        return np.unique(np.concatenate(found)) if found else np.zeros(0, np.int32)
+
+    def _total(self, form) -> float:
+        return self.problem.comm.allreduce(fem.assemble_scalar(form), op=MPI.SUM)
+
+    def evaluate(self) -> tuple[float, dict[str, float]]:
+        """(K + W, the power terms) at the current state."""
+        pb = self.problem
+        self.velocity_state.x.array[:] = 0.0
+        self.velocity_state.x.array[self._v_dofs] = pb.w.x.array[self._v_dofs]
+        powers = {k: self._total(f) for k, f in self.term_forms.items()}
+        if pb.L_fluid is not None:
+            r = pb.fluid_reaction()
+            # at a prescribed row the residual is the force the boundary puts on the fluid
+            local = float(np.dot(pb.w.x.array[self._fixed_v], r.array[self._fixed_v]))
+            r.destroy()
+            powers["reactions"] = pb.comm.allreduce(local, op=MPI.SUM)
+        return self._total(self.energy_form), powers
+
+    def start(self) -> None:
+        """At the start, or at a restart: the state the next step starts from."""
+        if self.active:
+            self.previous = self.evaluate()
+
+    def after_step(self, dt: float) -> dict[str, float]:
+        """The columns for an accepted step of length dt."""
+        if not self.active:
+            return {}
+        energy, powers = self.evaluate()
+        e0, p0 = self.previous if self.previous is not None else (energy, powers)
+        work = 0.5 * dt * sum(p0.get(k, 0.0) + x for k, x in powers.items())
+        flow = 0.5 * dt * sum(abs(p0.get(k, 0.0) + x) for k, x in powers.items())
+        error = (energy - e0) - work
+        scale = max(flow, abs(energy - e0))
+        self.previous = (energy, powers)
+        self.last_terms = powers
+        return {"energy_J_per_m": energy, "power_W_per_m": sum(powers.values()),
+                "energy_error": error / scale if scale > 0 else math.nan}

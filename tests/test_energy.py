@@ -1,0 +1,54 @@
+"""The per-step energy balance in solver.csv closes: the change of kinetic + strain energy
+equals the work of the loads, the prescribed outflow and the contact minus what viscosity
+and stabilisation dissipate (fsi_contact/energy.py)."""
+
+import numpy as np
+from mpi4py import MPI
+
+from fsi_contact import config
+from fsi_contact.simulation import Simulation
+
+from .conftest import CONFIGS
+
+
+def _balance(folder, since=0.0):
+    s = np.genfromtxt(folder / "solver.csv", delimiter=",", names=True, dtype=None,
+                      encoding=None)
+    s = s[(s["accepted"] == 1) & (s["t_s"] >= since - 1e-9)]
+    t, E, P = s["t_s"], s["energy_J_per_m"], s["power_W_per_m"]
+    work = 0.5 * np.diff(t) * (P[1:] + P[:-1])
+    cumulative = (E[-1] - E[0] - work.sum()) / np.abs(work).sum()
+    return cumulative, np.abs(s["energy_error"]), E
+
+
+def test_the_energy_balance_of_a_contact_free_run_closes(tmp_path):
+    """The paper's scene without contact, 0.1 s at dt = 1 ms (BDF2): each step within 1 %
+    of the energy that flowed in it, the whole run within 0.3 % (measured: 0.67 % and
+    0.16 %; the viscous dissipation alone is 0.6 % of the flow, the outflow's work 40 %)."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", [
+        "contact.method=none", "time.end=0.1", "time.dt=0.001", "output.interval=0.05",
+        "output.fields=false"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    cumulative, steps, E = _balance(tmp_path)
+    assert E[-1] > 10 * E[0] > 0                      # energy flowed in
+    assert np.all(steps[1:] < 0.01)
+    assert abs(cumulative) < 0.003
+    terms = sim.energy.last_terms
+    assert terms["loads"] > 0 > terms["viscous"]       # the inlet feeds, viscosity takes
+    assert terms["reactions"] < 0                      # the prescribed outflow takes energy out
+
+
+def test_the_energy_balance_closes_through_the_contact(tmp_path):
+    """The paper's scene to 1.2 s (contact from 0.92 s) at its dt = 10 ms: the contact's
+    work is in the balance."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["time.end=1.2", "output.interval=0.4",
+                                                  "output.fields=false"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    assert sim.energy.last_terms["contact"] < 0        # the contact stores energy
+    cumulative, _, _ = _balance(tmp_path)
+    assert abs(cumulative) < 0.003                   # measured 0.12 %, most in the first
+    during_contact, steps, _ = _balance(tmp_path, since=0.9)   # 50 ms (dt too long there)
+    assert abs(during_contact) < 1e-4                # measured 2.9e-5
+    assert np.all(steps < 1e-3)
