@@ -107,6 +107,7 @@ class Simulation:
             cols += ENERGY_COLUMNS
         self.energy_row: dict[str, float] = {}
         self.last_jacobian = math.nan
+        self._first_fold = None                    # (t, dt) of the first step that folded
         self.solver_table = self._table("solver.csv", cols) if outdir else None
         names = list(self.quantities.names)
         if self.problem.contact is not None:
@@ -319,6 +320,8 @@ class Simulation:
                 self.rejected += 1
                 kind = "newton" if isinstance(e, SolverDiverged) else "mesh"
                 self._record(trial, None, None, f"{kind}: {e}", time.perf_counter() - t0)
+                if isinstance(e, MeshFolds):
+                    self._fold_stuck(trial, e)
                 stepper.solve_failed(trial, str(e))
                 self.log(f"t = {trial.t:.6g} s: {e}; retrying with dt {stepper.h:.3g} s")
                 continue
@@ -425,6 +428,24 @@ class Simulation:
                 f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try a larger "
                 f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
                 "numerics.mesh_motion.kind: winslow, or a finer mesh there")
+
+    FOLD_CUTS = 10        # a fold still there after steps 2^10 times shorter: not the step's
+
+    def _fold_stuck(self, trial, e: MeshFolds) -> None:
+        """Stop when shorter steps do not take a fold away: the state is folding the mesh,
+        the step is not overshooting (otherwise fixed steps are halved after each success
+        again and again, ever closer to the fold, until Newton gives up at dt ~ 1e-11 s
+        and the run stops blaming Newton)."""
+        start = trial.t - trial.h
+        first = self._first_fold
+        if first is None or start > first[0] + first[1]:       # a full step on since then
+            self._first_fold = (start, trial.h)
+            return
+        if trial.h < first[1] / 2**self.FOLD_CUTS:
+            raise SimulationStopped(
+                f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}; steps cut from "
+                f"{first[1]:.3g} s to {trial.h:.3g} s do not avoid it (the mesh folds "
+                "here whatever the step); outputs up to then are kept")
 
     def _write_series(self) -> None:
         row = {"t_s": self.t, **self.current_quantities()}

@@ -303,6 +303,24 @@ def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
         sim.run()
 
 
+def test_a_fold_that_shorter_steps_do_not_avoid_stops_the_run(tmp_path, monkeypatch):
+    """The undamped scene at dt = 0.1 ms folds its mesh at t = 2.9294 s: each halved step
+    succeeded ever closer to the fold, the next failed, down to dt = 3e-12 s, and the run
+    stopped blaming Newton. Staged here: the guard reads a fold past t = 0.0137 s."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["contact.method=none", "time.end=0.03",
+                                                  "time.dt=0.01", "output.interval=0.01"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    true_guard = sim.min_mesh_jacobian
+
+    def staged():
+        jmin, where = true_guard()
+        return (0.01 if sim.problem.t > 0.0137 else jmin), where
+    monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+    with pytest.raises(SimulationStopped, match=r"fold near .* do not avoid it"):
+        sim.run()
+    assert 0.0136 < sim.t <= 0.0137
+
+
 # Published values: bench.TUREK_HRON (Turek & Hron 2006 / FEATFLOW). Tolerances are stated
 # for these coarse meshes (refinement 0); `make bench-turek` shows the values converge under
 # refinement.
