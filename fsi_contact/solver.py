@@ -32,6 +32,7 @@ _prefixes = itertools.count()
 SLOW_RATE = 0.25          # below this contraction a kept matrix is never rebuilt; above it,
                           # when the iterations it still needs cost more than a rebuild
 REBUILD_COST = 12.0       # a Jacobian + factorisation, in Newton iterations of a kept one
+FLOOR_FACTOR = 10.0      # a stalled residual within this of the tolerance is converged
 ALPHA_BAND = 4.0          # ... or when alpha_0 has moved by more than this factor
 
 
@@ -287,7 +288,7 @@ class NewtonSolver:
         for it in range(s.max_iterations + 1):
             if not math.isfinite(norm):
                 raise SolverDiverged(-4, it, norm, info.residual_history, built)
-            if norm <= s.atol or norm <= s.rtol * r0:
+            if norm <= s.atol or norm <= s.rtol * r0 or self._at_floor(info, s, r0):
                 info.iterations += it
                 info.residual = norm
                 return
@@ -310,6 +311,17 @@ class NewtonSolver:
             info.residual_history.append(norm)
         info.iterations += it
         raise SolverDiverged(-5, it, norm, info.residual_history, built)
+
+    @staticmethod
+    def _at_floor(info: SolveInfo, s, r0: float) -> bool:
+        """The residual has reached its round-off floor just above the tolerance: three
+        iterations in a row have not halved it, and it is within FLOOR_FACTOR of the
+        tolerance. The floor grows with the loads (1.5e-14 at rest on the paper's scene,
+        5e-10 at its t = 9.4 s with contact), so an absolute atol that holds at the start
+        can be out of reach later, where Newton then 'diverged' at a converged state."""
+        h = info.residual_history
+        tol = max(s.atol, s.rtol * r0)
+        return len(h) >= 4 and h[-1] <= FLOOR_FACTOR * tol and h[-1] > 0.5 * min(h[-4:-1])
 
     def _line_search(self, kind: str, guess, info: SolveInfo) -> None:
         """PETSc SNES with a line search (a fresh Jacobian at every iteration)."""

@@ -237,6 +237,24 @@ def test_a_run_that_cannot_converge_stops_and_says_where(tmp_path):
     assert len((tmp_path / "quantities.csv").read_text().splitlines()) == 2   # header, t = 0
 
 
+def test_newton_at_its_round_off_floor_just_above_the_tolerance_has_converged(tmp_path):
+    """The paper's scene's residual cannot fall below ~1.5e-14 near rest (5e-10 at t = 9.4 s
+    with contact, where the default method with C = 1e8 stopped, 'diverged' at a converged
+    state). atol = 1e-14 is just below that floor: each step must still be accepted."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", [
+        "contact.method=none", "time.end=0.02", "time.dt=0.01", "output.interval=0.01",
+        "solver.atol=1e-14", "solver.rtol=1e-16", "solver.max_iterations=12",
+        "solver.fallback_line_search=none", "solver.max_retries=0",
+        "solver.reuse_jacobian=false"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    rows = np.genfromtxt(tmp_path / "solver.csv", delimiter=",", names=True, dtype=None,
+                         encoding=None)
+    assert np.all(rows["accepted"] == 1) and len(rows) == 2
+    assert np.all(rows["residual"] < 10 * 1e-14)
+    assert np.any(rows["residual"] > 1e-14)             # the floor is above atol
+
+
 def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
     """A P2 displacement folds a cell near an edge while det F at its midpoint looks fine
     (FSI3 at the flag's tip: 0.43 at the midpoint, -0.11 near a corner, then NaN residuals).
