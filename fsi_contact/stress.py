@@ -381,6 +381,18 @@ def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
     return out
 
 
+def energy_balance(t, energy, power, step_error) -> dict[str, float]:
+    """The run's energy balance (energy.py): the largest step error after the start (its
+    first 5 % of steps, where a long step meets an impulsive start, left out) and the
+    whole run's (energy gained - work) / (energy that flowed); > 0: energy was created."""
+    work = 0.5 * np.diff(t) * (power[1:] + power[:-1])
+    flow = float(np.sum(np.abs(work)))
+    start = max(1, len(t) // 20)
+    return {"energy_step_error_max": float(np.nanmax(np.abs(step_error[start:]))),
+            "energy_balance": float((energy[-1] - energy[0] - work.sum()) / flow)
+            if flow > 0 else math.nan}
+
+
 def analyse(folder: Path) -> dict[str, float]:
     """The numbers of one run folder (finished or not)."""
     m: dict[str, float] = {}
@@ -403,6 +415,9 @@ def analyse(folder: Path) -> dict[str, float]:
                 if ok.any() else math.nan
         if "gap_min_m" in solver and ok.any():
             m["penetration_m"] = max(0.0, -float(np.nanmin(solver["gap_min_m"][ok])))
+        if "energy_error" in solver and ok.sum() > 2:
+            m |= energy_balance(solver["t_s"][ok], solver["energy_J_per_m"][ok],
+                                solver["power_W_per_m"][ok], solver["energy_error"][ok])
     series = read_table(folder / "series.csv") if (folder / "series.csv").is_file() else {}
     if series and "contact_force_N_per_m" in series:
         m["contact_pressure_min_Pa"] = float(np.nanmin(series["contact_pressure_min_Pa"]))
@@ -453,6 +468,8 @@ COLUMNS = (("newton_mean", "Newton/step", "{:.2f}", 1.0), ("newton_max", "max", 
            ("reversals_per_s", "dF/dt reversals /s", "{:.1f}", 1.0),
            ("f_dom_Hz", "f_dom Hz", "{:.1f}", 1.0), ("amplitude", "amp. %", "{:.2f}", 100.0),
            ("slip_max_m", "slip µm", "{:.3g}", 1e6),
+           ("energy_balance", "energy balance %", "{:.2g}", 100.0),
+           ("energy_step_error_max", "worst step %", "{:.2g}", 100.0),
            ("t_reached_s", "t reached s", "{:.4g}", 1.0))
 
 
@@ -562,7 +579,11 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
              "of F over its last 2 s of contact (a physical oscillation shows the same "
              "f_dom under dt refinement; chattering does not). Slip: the largest tangential "
-             "distance between a loaded contact node and its (fixed) partner point.", "",
+             "distance between a loaded contact node and its (fixed) partner point. Energy "
+             "balance: (kinetic + strain energy gained - work of loads, outflow and contact + "
+             "dissipation) over the energy that flowed, whole run (> 0: energy created, an "
+             "instability; < 0: numerical damping); worst step: the largest step's, after "
+             "the first 5 % of the steps.", "",
              "## Envelope", "", *envelope(studies, by_study), ""]
     rows = []
     for s, (study, rs) in enumerate(zip(studies, by_study, strict=True)):
