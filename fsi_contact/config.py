@@ -203,6 +203,11 @@ class Numerics:
     mesh_motion: MeshMotion = field(default_factory=MeshMotion)
     quadrature_degree: int = spec(6, ge=2, le=12,
                                   doc="fixed for F and J alike, so the Jacobian is exact")
+    pressure_inlet: Literal["static", "total"] = spec(
+        "static", doc="static: an inlet's P is the static pressure (traction -P n, the "
+        "paper's); total: P is the total pressure (-P n + rho/2 min(v.n, 0) v), so the "
+        "kinetic energy that flows in is paid for by P (README: a static-pressure inlet "
+        "can feed a runaway jet)")
 
 
 PetscValue = str | int | float | bool

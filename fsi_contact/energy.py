@@ -87,6 +87,10 @@ class EnergyBalance:
             ids = tuple(FACET_TAGS[n] for n in c.facets)
             terms.setdefault("loads", 0)
             terms["loads"] -= P * ufl.inner(nanson(F, N), v) * pb.ds(ids)
+            if pb.total_pressure_inlet(c):
+                rho = scene.fluid(cfg).density
+                terms["loads"] += 0.5 * rho * ufl.min_value(ufl.dot(v, N), 0.0) \
+                    * ufl.inner(v, v) * pb.ds(ids)
         if pb.contact is not None:
             s_mom = 1.0 / (scene.scales(cfg).stress * scene.scales(cfg).length)
             terms["contact"] = (-1.0 / s_mom) * ufl.action(pb.contact.F, self.velocity_state)

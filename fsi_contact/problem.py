@@ -183,6 +183,12 @@ class Problem:
                 self.pressures.append((P, c.pressure))
                 ids = tuple(FACET_TAGS[n] for n in c.facets)
                 F += s_mom * P * ufl.inner(nanson(deformation_gradient(d), N), psi) * self.ds(ids)
+                if self.total_pressure_inlet(c):
+                    # (v.n)_- v: the traction that pays for the kinetic energy flowing in
+                    # (fixed inlets: the reference normal is the current one)
+                    rho = scene.fluid(cfg).density
+                    inflow = ufl.min_value(ufl.dot(v, N), 0.0)
+                    F -= s_mom * 0.5 * rho * inflow * ufl.inner(v, psi) * self.ds(ids)
         self.contact = None
         if ph.contact:
             from .contact import ContactCoupling
@@ -200,6 +206,11 @@ class Problem:
             law = {"harmonic": mesh_motion.harmonic, "winslow": mesh_motion.winslow}[mm.kind]
             self.F_mesh = s_mesh * law(d, phi, k, self.cells("fluid"))
             self.J_mesh = ufl.derivative(self.F_mesh, self.w)
+
+    def total_pressure_inlet(self, load) -> bool:
+        """Whether a pressure load is a fluid inlet whose P is the total pressure."""
+        return (self.cfg.numerics.pressure_inlet == "total" and self.physics.fluid
+                and "v" in self.index and all(n.startswith("inlet") for n in load.facets))
 
     def _cell_volumes(self, name):
         """DG0 field of reference cell areas, and their mean over the named cells."""

@@ -3,6 +3,7 @@ equals the work of the loads, the prescribed outflow and the contact minus what 
 and stabilisation dissipate (fsi_contact/energy.py)."""
 
 import numpy as np
+import pytest
 from mpi4py import MPI
 
 from fsi_contact import config
@@ -52,3 +53,25 @@ def test_the_energy_balance_closes_through_the_contact(tmp_path):
     during_contact, steps, _ = _balance(tmp_path, since=0.9)   # 50 ms (dt too long there)
     assert abs(during_contact) < 1e-4                # measured 2.9e-5
     assert np.all(steps < 1e-3)
+
+
+@pytest.mark.parametrize("inlet", ["static", "total"])
+def test_a_static_pressure_inlet_feeds_a_jet_that_a_total_pressure_inlet_does_not(inlet):
+    """10 mm conduits on 7 mm cells (the calibration's): with the paper's static-pressure
+    inlet the flow runs away after t = 8 s (10 m/s for a 2 m/s outflow), fed by the
+    kinetic energy flowing in through the inlet, which the traction -P n does not pay
+    for (752 W/m at t = 9 s against 435 W/m of pressure work). A total-pressure inlet pays
+    for it and the flow stays bounded (2.3 m/s)."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", [
+        "geometry.conduit_width=0.01", "mesh.size_bulk=0.007", "mesh.size_interface=0.003",
+        f"numerics.pressure_inlet={inlet}", "time.end=9.0", "output.interval=1.0"])
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    speed = sim.last_tables["table4"]["speed_m_per_s"][0]
+    terms = sim.energy.last_terms
+    if inlet == "static":
+        assert speed > 3 * 2.0 * 0.9                  # the outflow is 1.8 m/s at t = 9 s
+        assert terms["kinetic_flux"] > terms["loads"] > 0
+    else:
+        assert speed < 1.5 * 2.0
+        assert terms["kinetic_flux"] < 0.1 * terms["loads"]
