@@ -13,6 +13,7 @@ the same way. Outputs: OUTDIR/stress.md (tables, heat maps), OUTDIR/stress.csv.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import itertools
@@ -630,8 +631,34 @@ def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], 
     cells = build_grid(case, studies, base_overrides)
     out.mkdir(parents=True, exist_ok=True)
     launcher = ("mpirun", "-n", str(ranks)) if ranks > 1 else ()
-    try:
-        run_cells(case, out, cells, jobs, limit_s, launcher, rerun, say)
-    finally:                          # the report of what is done, also after a stop
-        md = write_report(out, case, studies, cells, command, limit_s)
+    with _only_one(out):
+        try:
+            run_cells(case, out, cells, jobs, limit_s, launcher, rerun, say)
+        finally:                          # the report of what is done, also after a stop
+            md = write_report(out, case, studies, cells, command, limit_s)
     return md
+
+
+@contextlib.contextmanager
+def _only_one(out: Path):
+    """One stress process per folder: a second one would run the same cells at once."""
+    lock = out / ".stress-running"
+    try:
+        fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+    except FileExistsError:
+        pid = int(lock.read_text().strip() or 0)
+        try:
+            os.kill(pid, 0)
+        except (ProcessLookupError, ValueError):      # left by a process that is gone
+            lock.unlink()
+            with _only_one(out):
+                yield
+            return
+        raise StressError(f"{out}: a stress run (process {pid}) is working in this folder; "
+                          "wait for it, or stop it (Ctrl-C, kill) first") from None
+    with os.fdopen(fd, "w") as f:
+        f.write(f"{os.getpid()}\n")
+    try:
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
