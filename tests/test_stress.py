@@ -116,3 +116,14 @@ def test_a_bouncing_contact_is_chattering():
     assert h["open_fraction"] == pytest.approx(1 / 3, abs=0.05)
     r = stress.Result(None, stress.Verdict("finished", "", "", 1.0), h)
     assert r.chattering and not r.safe
+
+
+def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):
+    import os
+
+    out = tmp_path / "map"
+    out.mkdir()
+    (out / ".stress-running").write_text(f"{os.getpid()}\n")      # a live process
+    p = _stress(out, "--sweep", "time.dt=0.01", env=cli_env)
+    assert p.returncode == 2 and f"process {os.getpid()}" in p.stderr
+    assert not (out / "cells").exists()
