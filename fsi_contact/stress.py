@@ -554,11 +554,19 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
         if len(study) != 1:
             continue
         safe = [r.cell.values[0][1] for r in results if r.safe]
-        bad = [f"{r.cell.values[0][1]} ({r.verdict.why or 'chattering'})" for r in results
-               if not r.safe]
+        bad = [f"{r.cell.values[0][1]} ({_why_not(r)})" for r in results if not r.safe]
         lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'none'}"
                      + (f"; not at {', '.join(bad)}" if bad else ""))
     return lines
+
+
+def _why_not(r: Result) -> str:
+    if r.verdict.status != "finished":
+        return r.verdict.why or r.verdict.status
+    if r.chattering:
+        f = r.metrics.get("f_dom_Hz", math.nan)
+        return "oscillating" + (f" at {f:.0f} Hz" if math.isfinite(f) else "")
+    return "negative contact pressure"
 
 
 def _machine() -> str:
