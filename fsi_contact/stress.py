@@ -102,16 +102,14 @@ def assignments(key: str, value: str, base: config.Config) -> list[str]:
         raise StressError(f"--sweep {key}: {value!r} is not a number") from None
     if key == "adaptive_rtol":
         return ["time.adaptive=true", f"time.rtol={value}"]
-    try:
-        if key == "stiffness_ratio":
-            e_pl = base.materials.leaflet_pl.young_modulus
-            return [f"materials.leaflet_al.young_modulus={x * e_pl!r}"]
-        b = base.boundary
-        b.inlet_pressure, b.outlet_velocity      # noqa: B018 (the scene must have both)
-    except AttributeError:
+    b, m = base.boundary, base.materials
+    if not (hasattr(m, "leaflet_pl") and hasattr(b, "inlet_pressure")
+            and hasattr(b, "outlet_velocity")):
         raise StressError(f"--sweep {key}: only for the two-leaflet scene (scene "
-                          f"{base.scene} has no leaflets or no inlet pressure and outflow)"
-                          ) from None
+                          f"{base.scene} has no leaflets, inlet pressure and outflow)")
+    if key == "stiffness_ratio":
+        e_pl = m.leaflet_pl.young_modulus
+        return [f"materials.leaflet_al.young_modulus={x * e_pl!r}"]
     return [f"boundary.inlet_pressure.offset={x * b.inlet_pressure.offset!r}",
             f"boundary.inlet_pressure.amplitude={x * b.inlet_pressure.amplitude!r}",
             f"boundary.outlet_velocity.offset={x * b.outlet_velocity.offset!r}",
