@@ -32,7 +32,7 @@ _prefixes = itertools.count()
 SLOW_RATE = 0.25          # below this contraction a kept matrix is never rebuilt; above it,
                           # when the iterations it still needs cost more than a rebuild
 REBUILD_COST = 12.0       # a Jacobian + factorisation, in Newton iterations of a kept one
-FLOOR_FACTOR = 10.0      # a stalled residual within this of the tolerance is converged
+FLOOR_FACTOR = 100.0     # a stalled residual within this of the tolerance is converged
 ALPHA_BAND = 4.0          # ... or when alpha_0 has moved by more than this factor
 
 
@@ -314,14 +314,17 @@ class NewtonSolver:
 
     @staticmethod
     def _at_floor(info: SolveInfo, s, r0: float) -> bool:
-        """The residual has reached its round-off floor just above the tolerance: three
-        iterations in a row have not halved it, and it is within FLOOR_FACTOR of the
-        tolerance. The floor grows with the loads (1.5e-14 at rest on the paper's scene,
-        5e-10 at its t = 9.4 s with contact), so an absolute atol that holds at the start
-        can be out of reach later, where Newton then 'diverged' at a converged state."""
+        """The residual has reached its round-off floor just above the tolerance: it is
+        within FLOOR_FACTOR of the tolerance and no better than 0.8 x the best of the three
+        iterations before (a floor wanders; a slow linear phase, as 0.52 per iteration on
+        the Hertz case, does not count). The floor grows with the loads (1.5e-14 at rest on
+        the paper's scene, 5e-10 to 2e-9 at its t = 9.4 s with the default method's
+        contact), so an absolute atol that holds at the start can be out of reach later,
+        where Newton then 'diverged' at a converged state (the residual is dimensionless:
+        1e-8 is far below any error that matters)."""
         h = info.residual_history
         tol = max(s.atol, s.rtol * r0)
-        return len(h) >= 4 and h[-1] <= FLOOR_FACTOR * tol and h[-1] > 0.5 * min(h[-4:-1])
+        return len(h) >= 4 and h[-1] <= FLOOR_FACTOR * tol and h[-1] > 0.8 * min(h[-4:-1])
 
     def _line_search(self, kind: str, guess, info: SolveInfo) -> None:
         """PETSc SNES with a line search (a fresh Jacobian at every iteration)."""
@@ -343,7 +346,8 @@ class NewtonSolver:
         info.residual_history += history
         info.residual = history[-1] if history else math.nan
         self.jacobian_alpha = p.alpha0_value
-        if reason <= 0:
+        s = self.settings
+        if reason <= 0 and not (history and self._at_floor(info, s, history[0])):
             raise SolverDiverged(reason, info.iterations, info.residual, info.residual_history)
 
     # ------------------------------------------------------------------ checkpoints
