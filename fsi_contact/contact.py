@@ -194,9 +194,13 @@ class ContactCoupling:
         gap0[:] = 0.0
         self.paired_fraction = []
         a, b = self.sides
+        self.rest_gap_max = 0.0      # the widest rest gap between paired points (m)
         for side, other in ((a, b), (b, a)):
             rows, cols, vals, grows, gvals, paired = pairing_entries(side, other)
             self.paired_fraction.append(float(paired.mean()) if paired.size else 0.0)
+            if gvals.size:
+                self.rest_gap_max = max(self.rest_gap_max,
+                                        float(np.linalg.norm(gvals.reshape(-1, 2), axis=1).max()))
             mine = (rows >= r0) & (rows < r0 + n_owned)
             for r, c, v in zip(rows[mine], cols[mine], vals[mine], strict=True):
                 P.setValue(int(r), int(c), v, addv=PETSc.InsertMode.ADD_VALUES)

@@ -108,6 +108,7 @@ class Simulation:
         self.energy_row: dict[str, float] = {}
         self.last_jacobian = math.nan
         self._first_fold = None                    # (t, dt) of the first step that folded
+        self._warned_penetration = False
         self.solver_table = self._table("solver.csv", cols) if outdir else None
         names = list(self.quantities.names)
         if self.problem.contact is not None:
@@ -429,6 +430,23 @@ class Simulation:
                 f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
                 "numerics.mesh_motion.kind: winslow, or a finer mesh there")
 
+    PENETRATION_WARNING = 0.1   # of the widest rest gap: the penalty is too soft
+
+    def _check_penetration(self, t: float, penetration: float) -> None:
+        """Say once when the bodies sink into each other by more than a tenth of the rest
+        gap (C = 1e6 Pa/m on the paper's scene: 2.6 mm, through the 2 mm gap)."""
+        contact = self.problem.contact
+        if self._warned_penetration or penetration <= self.PENETRATION_WARNING \
+                * contact.rest_gap_max:
+            return
+        self._warned_penetration = True
+        through = " (they pass through each other)" if penetration > contact.rest_gap_max \
+            else ""
+        self.log(f"warning: t = {t:.6g} s: the contact boundaries overlap by "
+                 f"{penetration * 1e3:.3g} mm, more than {self.PENETRATION_WARNING:g} of the "
+                 f"rest gap ({contact.rest_gap_max * 1e3:.3g} mm){through}: contact.penalty = "
+                 f"{self.cfg.contact.penalty:g} Pa/m is too soft for these loads")
+
     FOLD_CUTS = 10        # a fold still there after steps 2^10 times shorter: not the step's
 
     def _fold_stuck(self, trial, e: MeshFolds) -> None:
@@ -484,6 +502,7 @@ class Simulation:
                 nodal = self.problem.contact.nodal_gap_and_pressure()
                 row["contact_pressure_max_Pa"] = _report(max(p.max() for _, p in nodal))
                 row["gap_min_m"] = min(g.min() for g, _ in nodal)
+                self._check_penetration(trial.t, -row["gap_min_m"])
             else:
                 row["contact_pressure_max_Pa"] = row["gap_min_m"] = math.nan
         if self.sm.physics.mesh_motion:

@@ -414,6 +414,7 @@ def analyse(folder: Path) -> dict[str, float]:
                 if ok.any() else math.nan
         if "gap_min_m" in solver and ok.any():
             m["penetration_m"] = max(0.0, -float(np.nanmin(solver["gap_min_m"][ok])))
+            m["contact_pressure_peak_Pa"] = float(np.nanmax(solver["contact_pressure_max_Pa"][ok]))
         if "energy_error" in solver and ok.sum() > 2:
             m |= energy_balance(solver["t_s"][ok], solver["energy_J_per_m"][ok],
                                 solver["power_W_per_m"][ok], solver["energy_error"][ok])

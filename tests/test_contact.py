@@ -249,3 +249,16 @@ def test_hertz_force_balance(hertz):
     assert bottom == pytest.approx(f_block, rel=1e-6)
     assert top == pytest.approx(f_indenter, rel=1e-6)
     assert abs(bottom + top) < 0.01 * abs(bottom)
+
+
+@pytest.mark.parametrize("penalty, warned", [(1e6, True), (1e9, False)])
+def test_a_penalty_too_soft_for_the_loads_is_said(tmp_path, penalty, warned):
+    """C = 1e6 Pa/m lets the leaflets sink 2.6 mm into each other by t = 10 s (through the
+    2 mm gap), 0.2 mm by t = 1.73 s; the paper's C = 1e9 keeps it at 0.03 mm."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", [
+        f"contact.penalty={penalty}", "time.end=2.0", "output.interval=1.0",
+        "output.fields=false"])
+    Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True).run()
+    log = (tmp_path / "log.txt").read_text()
+    assert ("Pa/m is too soft for these loads" in log) == warned
+    assert ("overlap by 0.2" in log) == warned              # 0.202 mm at t = 1.73 s
