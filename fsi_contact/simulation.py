@@ -32,6 +32,7 @@ from .solver import NewtonSolver, SolverDiverged
 from .tags import CELL_TAGS
 from .timestepping import StepFailure, Stepper, StepperSettings, output_times
 
+AL_RELAXATION_CUTS = 3     # a retried steady step halves the AL relaxation up to 3 times
 MIN_MESH_JACOBIAN = 0.02   # stop before fluid cells invert (det F on a lattice in each cell)
 # det F of a P2 displacement is not affine in a cell: a cell can fold at a corner while its
 # midpoint looks fine (FSI3 at the flag's tip: 0.43 at the midpoint, -0.11 near a corner,
@@ -109,6 +110,7 @@ class Simulation:
         self.last_jacobian = math.nan
         self._first_fold = None                    # (t, dt) of the first step that folded
         self._warned_penetration = False
+        self.stepper = None                        # the time stepper or the steady sweep
         self.solver_table = self._table("solver.csv", cols) if outdir else None
         names = list(self.quantities.names)
         if self.problem.contact is not None:
@@ -360,7 +362,8 @@ class Simulation:
         targets = output_times(end, cfg.output.interval)
         settings = StepperSettings(adaptive=False, order=1, dt=cfg.time.dt,
                                    max_retries=cfg.solver.max_retries)
-        sweep = Stepper(settings, 0.0, np.zeros(1), targets, lambda *a: (0.0, ""))
+        sweep = self.stepper = Stepper(settings, 0.0, np.zeros(1), targets,
+                                       lambda *a: (0.0, ""))
         self.control.resume(sweep)
         self._t_start = self.t
         backup = pb.snapshot()
@@ -377,6 +380,16 @@ class Simulation:
                 self.rejected += 1
                 sweep.solve_failed(trial, str(e))
                 self.log(f"t = {trial.t:.6g} s: {e}; continuation step {sweep.h:.3g} s")
+                if sweep.h < cfg.time.dt / 2**self.FOLD_CUTS:
+                    raise SimulationStopped(
+                        f"stopped at t = {self.t:.6g} s (step {self.steps}): the steady "
+                        f"continuation stalls (its step fell below time.dt / 2^"
+                        f"{self.FOLD_CUTS} = {cfg.time.dt / 2**self.FOLD_CUTS:.3g} s; last: "
+                        f"{e}); the steady problem may have no solution near this load, or "
+                        "the continuation went astray: try a shorter time.dt, a smaller "
+                        "contact.augmented_relaxation, or the transient method "
+                        "(contact.method: transient_hertz); outputs up to then are kept"
+                    ) from None
                 continue
             sweep.judge(trial, np.zeros(1))
             backup = pb.snapshot()
@@ -397,14 +410,18 @@ class Simulation:
         if contact is None or self.cfg.contact.method != "default_augmented":
             return self.solver.solve()
         cc = self.cfg.contact
+        # a retried step damps the outer loop more: its path decides where it lands (with
+        # C = 1e8 Pa/m the sweep stalled at t = 9.43 s with relaxation 0.5, not with 0.25)
+        retries = min(self.stepper.failures, AL_RELAXATION_CUTS) if self.stepper else 0
+        relaxation = cc.augmented_relaxation * 0.5**retries
         total = None
-        for _ in range(cc.augmented_max_iterations):
+        for _ in range(cc.augmented_max_iterations * 2**retries):   # slower when damped
             info = self.solver.solve()
             if total is None:
                 total = info
             else:
                 total.add(info)
-            change = contact.set_tau_from_pressure(cc.tau.floor, cc.augmented_relaxation)
+            change = contact.set_tau_from_pressure(cc.tau.floor, relaxation)
             if change < cc.augmented_tolerance:
                 return total
         raise SolverDiverged(-7, total.iterations, change)  # the outer (AL) loop did not settle

@@ -434,3 +434,57 @@ def test_a_short_fsi3_start_gives_the_stored_drag_and_lift():
         assert t == pytest.approx(t_ref, abs=1e-12)
         assert drag == pytest.approx(drag_ref, rel=1e-6), t
         assert lift == pytest.approx(lift_ref, rel=1e-6), t
+
+
+def test_a_retried_steady_step_damps_the_augmented_lagrangian_loop(tmp_path, monkeypatch):
+    """The default method's path decides where it lands: with C = 1e8 Pa/m the sweep stalled
+    at t = 9.43 s with relaxation 0.5 and reached 10 s with 0.25. A retried step halves it
+    (up to 3 times); the next step is back at the configured value."""
+    cfg = config.load(CONFIGS / "seed_default.yaml", ["time.end=2.0", "output.interval=1.0",
+                                                      "output.fields=false"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    contact = sim.problem.contact
+    used = []
+    real_update = contact.set_tau_from_pressure
+
+    def update(floor, relaxation=1.0):
+        used.append((sim.problem.t, relaxation))
+        return real_update(floor, relaxation)
+    monkeypatch.setattr(contact, "set_tau_from_pressure", update)
+    real_solve = sim.solver.solve
+    failed = []
+
+    def solve():                              # the first try of t = 1 s fails
+        if sim.problem.t == 1.0 and not failed:
+            failed.append(1)
+            from fsi_contact.solver import SolverDiverged
+            raise SolverDiverged(-5, 25, 1.0)
+        return real_solve()
+    monkeypatch.setattr(sim.solver, "solve", solve)
+    sim.run()
+    assert sim.t == pytest.approx(2.0)
+    by_t = {}
+    for t, r in used:
+        by_t.setdefault(round(t, 6), set()).add(r)
+    assert by_t[0.5] == {0.25}                # the retry, half-way
+    assert by_t[1.0] == {0.5} and by_t[2.0] == {0.5}
+
+
+def test_a_stalled_steady_continuation_stops_and_says_so(tmp_path, monkeypatch):
+    """Tiny steps that succeed, each next one failing (as the default method at t = 9.435 s
+    with E_AL = E_PL, the continuation step down to 2e-10 s for minutes): staged by a solve
+    that fails past t = 0.7 s."""
+    from fsi_contact.solver import SolveInfo, SolverDiverged
+
+    cfg = config.load(CONFIGS / "seed_default.yaml", ["time.end=1.0", "output.interval=1.0",
+                                                      "output.fields=false"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+
+    def solve():
+        if sim.problem.t > 0.7:
+            raise SolverDiverged(-5, 25, 1.0)
+        return SolveInfo(1, 0.0, [0.0])
+    monkeypatch.setattr(sim, "_solve", solve)
+    with pytest.raises(SimulationStopped, match=r"the steady continuation stalls"):
+        sim.run()
+    assert 0.699 < sim.t <= 0.7
