@@ -207,7 +207,7 @@ def classify(status: str, message: str) -> str:
     if status == "interrupted":
         return "interrupted"
     m = message.lower()
-    for pattern, why in (("fold", "mesh folds"),
+    for pattern, why in (("continuation stalls", "continuation stalls"), ("fold", "mesh folds"),
                          ("dt_min|time step collapse", "time-step collapse"),
                          ("newton|diverged", "Newton divergence"),
                          ("augmented|outer", "augmented-Lagrangian loop"),
