@@ -511,6 +511,7 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
     cols = study[0]
     shape = (len(rows.values), len(cols.values))
     grids = {k: np.full(shape, np.nan) for k in ("status", "newton", "hf")}
+    peak = np.full(shape, np.nan)
     for r in results:
         vals = dict(r.cell.values)
         i = rows.values.index(vals[rows.key]) if rows.key else 0
@@ -519,10 +520,14 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
             - (0.5 if r.verdict.status == "finished" and r.chattering else 0)
         grids["newton"][i, j] = r.metrics.get("newton_mean", np.nan)
         grids["hf"][i, j] = 100 * r.metrics.get("hf", np.nan)
+        peak[i, j] = 1e-3 * r.metrics.get("contact_pressure_peak_Pa", np.nan)
+    titles_hf = "contact force >20 Hz part, %"
+    if np.all(np.isnan(grids["hf"])):           # a steady sweep has no force history
+        grids["hf"], titles_hf = peak, "peak contact pressure, kPa"
     fig, axes = plt.subplots(1, 3, figsize=(4 + 1.1 * shape[1] * 3, 1.6 + 0.5 * shape[0]),
                              squeeze=False)
     titles = {"status": "verdict (green finished, yellow chattering,\norange timeout, red failed)",
-              "newton": "Newton iterations per step", "hf": "contact force >20 Hz part, %"}
+              "newton": "Newton iterations per step", "hf": titles_hf}
     cmaps = {"status": matplotlib.colors.ListedColormap(["#d62728", "#ff7f0e", "#ffdd57",
                                                          "#2ca02c"]),
              "newton": "viridis", "hf": "YlOrRd"}
