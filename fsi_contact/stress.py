@@ -392,6 +392,20 @@ def energy_balance(t, energy, power, step_error) -> dict[str, float]:
             if flow > 0 else math.nan}
 
 
+def _rest_gap(folder: Path) -> float | None:
+    """The scene's rest gap between the contact boundaries (geometry.gap), if it has one."""
+    import yaml
+
+    try:
+        gap = yaml.safe_load((folder / "config.yaml").read_text())["geometry"]["gap"]
+        return float(gap) if gap else None
+    except (OSError, KeyError, TypeError, ValueError, yaml.YAMLError):
+        return None
+
+
+OVERLAP_SAFE = 0.1        # of the rest gap (the run's log warns beyond it)
+
+
 def analyse(folder: Path) -> dict[str, float]:
     """The numbers of one run folder (finished or not)."""
     m: dict[str, float] = {}
@@ -418,6 +432,9 @@ def analyse(folder: Path) -> dict[str, float]:
         if "energy_error" in solver and ok.sum() > 2:
             m |= energy_balance(solver["t_s"][ok], solver["energy_J_per_m"][ok],
                                 solver["power_W_per_m"][ok], solver["energy_error"][ok])
+    gap = _rest_gap(folder)
+    if gap and "penetration_m" in m:
+        m["overlap_of_gap"] = m["penetration_m"] / gap
     series = read_table(folder / "series.csv") if (folder / "series.csv").is_file() else {}
     if series and "contact_force_N_per_m" in series:
         m["contact_pressure_min_Pa"] = float(np.nanmin(series["contact_pressure_min_Pa"]))
@@ -441,8 +458,13 @@ class Result:
         return (math.isfinite(hf) and hf > 0.01) or (math.isfinite(open_) and open_ > 0.01)
 
     @property
+    def overlapping(self) -> bool:
+        return self.metrics.get("overlap_of_gap", 0.0) > OVERLAP_SAFE
+
+    @property
     def safe(self) -> bool:
         return (self.verdict.status == "finished" and not self.chattering
+                and not self.overlapping
                 and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
 
 
@@ -494,7 +516,7 @@ def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
     return lines
 
 
-STATUS_COLOUR = {"finished": 2, "timeout": 1, "failed": 0, "interrupted": 1, "not run": 1}
+STATUS_COLOUR = {"finished": 3, "timeout": 1, "failed": 0, "interrupted": 1, "not run": 1}
 
 
 def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | None:
@@ -517,7 +539,7 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
         i = rows.values.index(vals[rows.key]) if rows.key else 0
         j = cols.values.index(vals[cols.key])
         grids["status"][i, j] = STATUS_COLOUR.get(r.verdict.status, 1) \
-            - (0.5 if r.verdict.status == "finished" and r.chattering else 0)
+            - (1 if r.verdict.status == "finished" and not r.safe else 0)
         grids["newton"][i, j] = r.metrics.get("newton_mean", np.nan)
         grids["hf"][i, j] = 100 * r.metrics.get("hf", np.nan)
         peak[i, j] = 1e-3 * r.metrics.get("contact_pressure_peak_Pa", np.nan)
@@ -526,13 +548,14 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
         grids["hf"], titles_hf = peak, "peak contact pressure, kPa"
     fig, axes = plt.subplots(1, 3, figsize=(4 + 1.1 * shape[1] * 3, 1.6 + 0.5 * shape[0]),
                              squeeze=False)
-    titles = {"status": "verdict (green finished, yellow chattering,\norange timeout, red failed)",
+    titles = {"status": "verdict (green safe, yellow finished but chattering or\n"
+                        "overlapping, orange timeout, red failed)",
               "newton": "Newton iterations per step", "hf": titles_hf}
     cmaps = {"status": matplotlib.colors.ListedColormap(["#d62728", "#ff7f0e", "#ffdd57",
                                                          "#2ca02c"]),
              "newton": "viridis", "hf": "YlOrRd"}
     for ax, (k, g) in zip(axes[0], grids.items(), strict=True):
-        kw = dict(vmin=0, vmax=2) if k == "status" else {}
+        kw = dict(vmin=-0.5, vmax=3.5) if k == "status" else {}
         ax.imshow(g, cmap=cmaps[k], aspect="auto", **kw)
         ax.set_xticks(range(shape[1]), cols.values, rotation=45, fontsize=7)
         ax.set_yticks(range(shape[0]), rows.values, fontsize=7)
@@ -556,6 +579,11 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
     lines = []
     for study, results in zip(studies, by_study, strict=True):
         if len(study) != 1:
+            bad = [", ".join(f"{k.split('.')[-1]}={v}" for k, v in r.cell.values)
+                   + f" ({_why_not(r)})" for r in results if not r.safe]
+            lines.append(f"- {' x '.join(sw.key for sw in study)}: "
+                         f"{len(results) - len(bad)} of {len(results)} cells safe"
+                         + (f"; not: {'; '.join(bad)}" if bad else ""))
             continue
         safe = [r.cell.values[0][1] for r in results if r.safe]
         bad = [f"{r.cell.values[0][1]} ({_why_not(r)})" for r in results if not r.safe]
@@ -570,6 +598,8 @@ def _why_not(r: Result) -> str:
     if r.chattering:
         f = r.metrics.get("f_dom_Hz", math.nan)
         return "oscillating" + (f" at {f:.0f} Hz" if math.isfinite(f) else "")
+    if r.overlapping:
+        return f"overlap {r.metrics['overlap_of_gap']:.2g} of the gap"
     return "negative contact pressure"
 
 
@@ -587,7 +617,8 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              f"Command: `{command}`  ", f"Machine: {_machine()}; each cell up to {limit_s:g} s "
              "wall time; wall times of cells run side by side share the machine.", "",
              "A cell is *safe* when it finished, its contact force has no >20 Hz part over "
-             "1 % of its mean and no open steps after the first contact (chattering), and no "
+             "1 % of its mean and no open steps after the first contact (chattering), the "
+             "contact boundaries overlap by at most 0.1 of the rest gap, and no "
              "contact pressure is negative. The >20 Hz part is the rms of F minus its 50-ms "
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
              "of F over its last 2 s of contact (a physical oscillation shows the same "
