@@ -474,10 +474,11 @@ class Problem:
         f.x.array[:] = self.w.x.array[dofs]
         return f
 
-    def fluid_reaction(self) -> PETSc.Vec:
+    def fluid_reaction(self, r: PETSc.Vec | None = None) -> PETSc.Vec:
         """The fluid momentum residual (unscaled, N/m per dof): at a boundary node it is
-        the force the node's boundary takes from the fluid, with the sign reversed."""
-        r = fem_petsc.create_vector(self.L_fluid)
+        the force the node's boundary takes from the fluid, with the sign reversed. Into
+        `r` if given (a caller that needs it every step keeps one)."""
+        r = fem_petsc.create_vector(self.L_fluid) if r is None else r
         with r.localForm() as rl:
             rl.set(0.0)
         fem_petsc.assemble_vector(r, self.L_fluid)

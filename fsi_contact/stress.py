@@ -44,28 +44,27 @@ VIRTUAL = {
 }
 
 # The default studies per contact method: each is crossed within, the studies are not.
+# The physical ones (scene, numerics) are the same for both methods.
+PHYSICAL_STUDIES = (
+    ("mesh.refinement=0,1,2,3",),
+    ("stiffness_ratio=1,2.5,10,100",),
+    ("load=0.1,0.5,1,2,5",),
+    ("geometry.gap=0.001,0.002,0.003",),
+    ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
+    ("numerics.mesh_motion.kind=harmonic,winslow",),
+)
 DEFAULT_STUDIES = {
     "transient_hertz": (
         ("contact.penalty=1e6,1e7,1e8,1e9,1e10,1e11,1e12", "time.dt=0.002,0.01,0.05"),
         ("contact.tau.kind=constant,previous_pressure",),
         ("time.dt=1e-4,5e-4,0.002,0.01,0.05,0.1,0.5",),
         ("adaptive_rtol=1e-2,1e-3,1e-4",),
-        ("mesh.refinement=0,1,2,3",),
-        ("stiffness_ratio=1,2.5,10,100",),
-        ("load=0.1,0.5,1,2,5",),
-        ("geometry.gap=0.001,0.002,0.003",),
-        ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
-        ("numerics.mesh_motion.kind=harmonic,winslow",),
+        *PHYSICAL_STUDIES,
     ),
     "default_augmented": (
         ("contact.penalty=1e6,1e8,1e9,1e10,1e12",),
         ("time.dt=0.25,0.5,1",),                   # the steady sweep's continuation step
-        ("mesh.refinement=0,1,2,3",),
-        ("stiffness_ratio=1,2.5,10,100",),
-        ("load=0.1,0.5,1,2,5",),
-        ("geometry.gap=0.001,0.002,0.003",),
-        ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
-        ("numerics.mesh_motion.kind=harmonic,winslow",),
+        *PHYSICAL_STUDIES,
     ),
 }
 
@@ -257,17 +256,13 @@ def run_cells(case: Path, out: Path, cells: list[Cell], jobs: int, limit_s: floa
     SIGTERM, SIGHUP) is passed on to every running cell as SIGTERM and waited for (each
     stops after its step with a checkpoint, resumed next time); a cell past its limit is
     stopped the same way and counted as a timeout."""
-    todo, seen = [], set()
-    for c in cells:
-        folder = _cell_dir(out, c)
-        v = _read_verdict(folder)
-        if c.name in seen or (v and v.status != "interrupted"
-                              and not (rerun and v.status != "finished")):
-            seen.add(c.name)
-            continue
-        seen.add(c.name)
-        todo.append(c)
-    say(f"stress: {len(seen)} cells, {len(seen) - len(todo)} already done, {len(todo)} to "
+    unique = list({c.name: c for c in cells}.values())     # a shared folder runs once
+
+    def to_run(c: Cell) -> bool:
+        v = _read_verdict(_cell_dir(out, c))
+        return v is None or v.status == "interrupted" or (rerun and v.status != "finished")
+    todo = [c for c in unique if to_run(c)]
+    say(f"stress: {len(unique)} cells, {len(unique) - len(todo)} already done, {len(todo)} to "
         f"run ({jobs} at a time, each up to {limit_s:g} s)")
     asked = []
 

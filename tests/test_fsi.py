@@ -290,19 +290,28 @@ def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
         sim._check_mesh(0.0)
 
 
-def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
-    """The guard fails the step, not the run: the step is retried with half the dt, and the
-    run stops (saying where) only when the retries are used up. The fold is staged by the
-    guard's reading: below the threshold for steps longer than 5 ms."""
-    settings = ["contact.method=none", "time.end=0.03", "time.dt=0.01", "output.interval=0.01"]
-    cfg = config.load(CONFIGS / "seed_new.yaml", settings)
+FOLD_CASE = ["contact.method=none", "time.end=0.03", "time.dt=0.01", "output.interval=0.01"]
+
+
+def _with_staged_fold(tmp_path, monkeypatch, folds):
+    """The paper's scene without contact, whose mesh guard reads a fold (det F 0.01)
+    whenever folds(sim), and the true value otherwise."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", FOLD_CASE)
     sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
     true_guard = sim.min_mesh_jacobian
 
     def staged():
         jmin, where = true_guard()
-        return (0.01 if sim.stepper.h > 0.006 else jmin), where
+        return (0.01 if folds(sim) else jmin), where
     monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+    return sim
+
+
+def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
+    """The guard fails the step, not the run: the step is retried with half the dt, and the
+    run stops (saying where) only when the retries are used up. The fold is staged by the
+    guard's reading: below the threshold for steps longer than 5 ms."""
+    sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.stepper.h > 0.006)
     sim.run()
     rows = np.genfromtxt(tmp_path / "solver.csv", delimiter=",", names=True, dtype=None,
                          encoding=None)
@@ -314,7 +323,7 @@ def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
     assert accepted["t_s"][-1] == pytest.approx(0.03)
 
     # and with too few retries: a stop that says where
-    cfg = config.load(CONFIGS / "seed_new.yaml", [*settings, "solver.max_retries=1"])
+    cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE, "solver.max_retries=1"])
     sim = Simulation(cfg, tmp_path / "stops", MPI.COMM_SELF, quiet=True)
     monkeypatch.setattr(sim, "min_mesh_jacobian", lambda: (0.01, np.array([0.01, 0.002])))
     with pytest.raises(SimulationStopped, match=r"fold near x = 0.01, y = 0.002 m.*1 halving"):
@@ -325,15 +334,7 @@ def test_a_fold_that_shorter_steps_do_not_avoid_stops_the_run(tmp_path, monkeypa
     """The undamped scene at dt = 0.1 ms folds its mesh at t = 2.9294 s: each halved step
     succeeded ever closer to the fold, the next failed, down to dt = 3e-12 s, and the run
     stopped blaming Newton. Staged here: the guard reads a fold past t = 0.0137 s."""
-    cfg = config.load(CONFIGS / "seed_new.yaml", ["contact.method=none", "time.end=0.03",
-                                                  "time.dt=0.01", "output.interval=0.01"])
-    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
-    true_guard = sim.min_mesh_jacobian
-
-    def staged():
-        jmin, where = true_guard()
-        return (0.01 if sim.problem.t > 0.0137 else jmin), where
-    monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+    sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.problem.t > 0.0137)
     with pytest.raises(SimulationStopped, match=r"fold near .* do not avoid it"):
         sim.run()
     assert 0.0136 < sim.t <= 0.0137
