@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import dolfinx.mesh
 import numpy as np
 import ufl
 from dolfinx import fem
@@ -81,7 +82,8 @@ class Problem:
         self.L_main, self.a_main = fem.form(self.F_main), fem.form(self.J_main)
         self.L_mesh = fem.form(self.F_mesh) if self.F_mesh is not None else None
         self.a_mesh = fem.form(self.J_mesh) if self.F_mesh is not None else None
-        self.L_fluid = fem.form(self.F_fluid_momentum) if self.F_fluid_momentum else None
+        self.L_fluid = fem.form(self._on_fluid_boundary_cells(self.F_fluid_momentum)) \
+            if self.F_fluid_momentum else None
         self.timers.jit += time.perf_counter() - t0
         self._allocate()
 
@@ -264,6 +266,36 @@ class Problem:
         pin = np.sort(all_p[~touch[all_p]]).astype(np.int32)
         self.pinned_pressure_dofs = pin
         return fem.dirichletbc(PETSc.ScalarType(0.0), pin, Q)
+
+    def _on_fluid_boundary_cells(self, form):
+        """The form with its fluid-cell integrals restricted to the fluid cells that hold a
+        velocity dof of the fluid's boundary (walls, ports, FSI interfaces). Its residual is
+        exact at those dofs' rows, the only ones read (reactions: forces, the energy
+        balance's boundary power), and costs a band of cells instead of all of them (FSI3
+        level 0: 610 of 4,900 fluid cells, two evaluations per step). Other rows are partial."""
+        msh, tdim, fdim = self.mesh, self.mesh.topology.dim, self.fdim
+        fluid_tag = CELL_TAGS["fluid"]
+        cell_integrals = [i for i in form.integrals() if i.integral_type() == "cell"]
+        if any(i.subdomain_id() not in (fluid_tag, (fluid_tag,)) for i in cell_integrals):
+            return form                        # not all on the fluid cells: keep it whole
+        n_cells = msh.topology.index_map(tdim).size_local + msh.topology.index_map(tdim).num_ghosts
+        fluid = np.zeros(n_cells, dtype=bool)
+        fluid[self.sm.cell_tags.find(fluid_tag)] = True
+        # facets with one fluid cell on this rank (a ghost facet at the edge of the ghost
+        # layer is one too: a few cells more, never one missing)
+        msh.topology.create_connectivity(fdim, tdim)
+        f2c = msh.topology.connectivity(fdim, tdim)
+        offsets, links = np.asarray(f2c.offsets), np.asarray(f2c.array)
+        fluid_count = np.add.reduceat(fluid[links].astype(np.int32), offsets[:-1]) \
+            if links.size else np.zeros(0, np.int32)
+        boundary = np.flatnonzero(fluid_count == 1).astype(np.int32)
+        dofs = fem.locate_dofs_topological(self.sub["v"], fdim, boundary)
+        marked = self._or_across_ranks(dofs)
+        cell_dofs = compat.cell_dofs(self.W.dofmap, n_cells)
+        band = np.flatnonzero(fluid & marked[cell_dofs].any(axis=1)).astype(np.int32)
+        tags = dolfinx.mesh.meshtags(msh, tdim, band, np.ones(band.size, dtype=np.int32))
+        return ufl.Form([i.reconstruct(subdomain_id=1, subdomain_data=tags)
+                         if i.integral_type() == "cell" else i for i in form.integrals()])
 
     def _or_across_ranks(self, local_dofs):
         """Boolean marker over W's local dofs (ghosts included), OR-ed over all ranks."""
@@ -476,7 +508,8 @@ class Problem:
 
     def fluid_reaction(self, r: PETSc.Vec | None = None) -> PETSc.Vec:
         """The fluid momentum residual (unscaled, N/m per dof): at a boundary node it is
-        the force the node's boundary takes from the fluid, with the sign reversed. Into
+        the force the node's boundary takes from the fluid, with the sign reversed (only
+        the rows of the fluid's boundary are complete: _on_fluid_boundary_cells). Into
         `r` if given (a caller that needs it every step keeps one)."""
         r = fem_petsc.create_vector(self.L_fluid) if r is None else r
         with r.localForm() as rl:

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import ufl
 from dolfinx import fem, mesh
+from dolfinx.fem import petsc as fem_petsc
 from dolfinx.fem.petsc import NonlinearProblem
 from dolfinx.nls.petsc import NewtonSolver as DolfinxNewton
 from mpi4py import MPI
@@ -17,7 +18,7 @@ from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
 from fsi_contact.simulation import MeshFolds, Simulation, SimulationStopped
 from fsi_contact.solver import NewtonSolver
-from fsi_contact.tags import CELL_TAGS
+from fsi_contact.tags import CELL_TAGS, FACET_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
 
 from .conftest import CONFIGS
@@ -489,3 +490,24 @@ def test_a_stalled_steady_continuation_stops_and_says_so(tmp_path, monkeypatch):
     with pytest.raises(SimulationStopped, match=r"the steady continuation stalls"):
         sim.run()
     assert 0.699 < sim.t <= 0.7
+
+
+def test_the_fluid_reaction_on_a_band_of_cells_is_the_whole_residual_at_boundary_rows():
+    """Fluid forces and the energy balance read the fluid residual at the fluid's boundary
+    rows only, so it is assembled on the band of cells that hold them: at every velocity
+    row of a facet bounding the fluid it must equal the residual over all fluid cells."""
+    cfg = config.load(CONFIGS / "turek_hron_fsi3.yaml", FSI3_START_OVERRIDES)
+    pb = Problem(cfg, build_mesh(cfg, MPI.COMM_SELF))
+    rng = np.random.default_rng(1)
+    pb.w.x.array[:] = 1e-3 * rng.standard_normal(pb.w.x.array.size)   # every term nonzero
+    pb.past.x.array[:] = 1e-3 * rng.standard_normal(pb.past.x.array.size)
+    pb.alpha0.value = 1500.0
+    band = pb.fluid_reaction().array.copy()
+    whole = fem_petsc.assemble_vector(fem.form(pb.F_fluid_momentum))
+    whole.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    facets = np.sort(np.concatenate([pb.sm.facet_tags.find(t) for t in FACET_TAGS.values()]))
+    rows = fem.locate_dofs_topological(pb.sub["v"], pb.fdim, facets)
+    rows = rows[np.abs(whole.array[rows]) > 0]              # the facets that bound fluid
+    assert rows.size > 100
+    assert np.allclose(band[rows], whole.array[rows], rtol=1e-12, atol=0)
+    assert not np.allclose(band, whole.array)               # a band, not the whole fluid
