@@ -18,5 +18,10 @@ numerics:
   # stiffening 1 folds the fluid cells at the flag's tip corner at t = 3.93 s (u_y(A) 45 mm in
   # the first large swings); with 2 the small cells there move almost rigidly (measured)
   mesh_motion: {kind: harmonic, stiffening: 2.0}
+# Newton to 1e-6 of the predictor's residual (the default 1e-8 is far below the time error):
+# the whole 10 s run at level 0 gives the same means, amplitudes and frequencies as with 1e-8
+# to every quoted digit; from the t = 4 s checkpoint, 200 steps side by side: 6.76 against
+# 7.99 Newton iterations and 36 against 51 Jacobians (README, Turek-Hron)
+solver: {rtol: 1.0e-6}
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}
 output: {interval: 0.05, series: true, tables: false}   # series: every step, for the periodic analysis

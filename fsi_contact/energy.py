@@ -42,7 +42,6 @@ class EnergyBalance:
         pb = self.problem = problem
         self.active = pb.transient and "v" in pb.index
         self.previous = None      # (K + W, the power terms) after the last accepted step
-        self._reaction = None     # the fluid residual vector, allocated on first use
         if not self.active:
             return
         cfg, scene = pb.cfg, pb.scene
@@ -120,7 +119,7 @@ class EnergyBalance:
         self.velocity_state.x.array[self._v_dofs] = pb.w.x.array[self._v_dofs]
         powers = {k: self._total(f) for k, f in self.term_forms.items()}
         if pb.L_fluid is not None:
-            self._reaction = r = pb.fluid_reaction(self._reaction)    # one vector, reused
+            r = pb.fluid_reaction()
             # at a prescribed row the residual is the force the boundary puts on the fluid
             local = float(np.dot(pb.w.x.array[self._fixed_v], r.array[self._fixed_v]))
             powers["reactions"] = pb.comm.allreduce(local, op=MPI.SUM)

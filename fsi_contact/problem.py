@@ -84,6 +84,7 @@ class Problem:
         self.a_mesh = fem.form(self.J_mesh) if self.F_mesh is not None else None
         self.L_fluid = fem.form(self._on_fluid_boundary_cells(self.F_fluid_momentum)) \
             if self.F_fluid_momentum else None
+        self._reaction = None                   # fluid_reaction()'s vector
         self.timers.jit += time.perf_counter() - t0
         self._allocate()
 
@@ -506,12 +507,16 @@ class Problem:
         f.x.array[:] = self.w.x.array[dofs]
         return f
 
-    def fluid_reaction(self, r: PETSc.Vec | None = None) -> PETSc.Vec:
+    def fluid_reaction(self) -> PETSc.Vec:
         """The fluid momentum residual (unscaled, N/m per dof): at a boundary node it is
         the force the node's boundary takes from the fluid, with the sign reversed (only
-        the rows of the fluid's boundary are complete: _on_fluid_boundary_cells). Into
-        `r` if given (a caller that needs it every step keeps one)."""
-        r = fem_petsc.create_vector(self.L_fluid) if r is None else r
+        the rows of the fluid's boundary are complete: _on_fluid_boundary_cells). One
+        vector, overwritten by the next call: a vector dolfinx's create_vector makes is not
+        freed when Python drops it (a new one per call, once a step for the fluid forces,
+        took FSI3 level 0 to 6.5 GB after 10,000 steps; 146 kB per call at 12k unknowns)."""
+        if self._reaction is None:
+            self._reaction = fem_petsc.create_vector(self.L_fluid)
+        r = self._reaction
         with r.localForm() as rl:
             rl.set(0.0)
         fem_petsc.assemble_vector(r, self.L_fluid)

@@ -410,7 +410,8 @@ FSI3_START_OVERRIDES = ["mesh.size_bulk=0.08", "mesh.size_interface=0.016", "tim
                         "time.end=0.1", "output.interval=0.1", "output.series=true",
                         "output.fields=false", "output.tables=false",
                         "boundary.inflow_mean_velocity.ramp_time=0.1",
-                        "numerics.mesh_motion.stiffening=1.0"]    # as the stored run
+                        "numerics.mesh_motion.stiffening=1.0",    # as the stored run
+                        "solver.rtol=1e-8"]
 FSI3_START = [  # t (s), drag (N/m), lift (N/m)
     (0.01, 144.7766704, -0.1882260617),
     (0.02, 557.9095038, -0.7150161208),
@@ -511,3 +512,5 @@ def test_the_fluid_reaction_on_a_band_of_cells_is_the_whole_residual_at_boundary
     assert rows.size > 100
     assert np.allclose(band[rows], whole.array[rows], rtol=1e-12, atol=0)
     assert not np.allclose(band, whole.array)               # a band, not the whole fluid
+    # one vector for every call: dolfinx's vectors are not freed when Python drops them
+    assert pb.fluid_reaction() is pb.fluid_reaction()
