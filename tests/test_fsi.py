@@ -512,5 +512,6 @@ def test_the_fluid_reaction_on_a_band_of_cells_is_the_whole_residual_at_boundary
     assert rows.size > 100
     assert np.allclose(band[rows], whole.array[rows], rtol=1e-12, atol=0)
     assert not np.allclose(band, whole.array)               # a band, not the whole fluid
+    whole.destroy()                                         # dolfinx's vectors: by hand
     # one vector for every call: dolfinx's vectors are not freed when Python drops them
     assert pb.fluid_reaction() is pb.fluid_reaction()
