@@ -446,6 +446,7 @@ class Result:
     cell: Cell
     verdict: Verdict
     metrics: dict[str, float] = field(default_factory=dict)
+    model_oscillation: str = ""     # why its oscillation is the model's (model_oscillations)
 
     @property
     def chattering(self) -> bool:
@@ -463,6 +464,65 @@ class Result:
                 and not self.overlapping
                 and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
 
+    @property
+    def safe_but_oscillating(self) -> bool:
+        """Safe but for an oscillation of the contact force that is the model's own."""
+        return (self.verdict.status == "finished" and bool(self.model_oscillation)
+                and not self.overlapping
+                and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
+
+
+# A contact-force oscillation is the model's (a flutter the equations have), not chattering,
+# when it converges as dt falls: the same configuration at its three finest fixed steps all
+# finished and oscillating, the dominant frequency's change shrinking from one dt to the
+# next and the last one within DT_FREQUENCY of it, the amplitude's within DT_AMPLITUDE.
+# Chattering (a penalty bouncing, a step-size artefact) changes or vanishes with dt instead.
+DT_FREQUENCY = 0.05
+DT_AMPLITUDE = 0.25
+DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest: the same one
+
+
+def model_oscillations(results: list[Result]) -> None:
+    """Set `model_oscillation` on every oscillating cell whose oscillation converges in dt
+    (see DT_FREQUENCY): cells of any study whose resolved configs agree but for a fixed
+    time.dt are one dt sequence. Adaptive cells (dt only their first step) are left out."""
+    groups: dict[str, dict[float, list[Result]]] = {}     # a shared folder: several
+    for r in results:
+        try:
+            cfg = json.loads(r.cell.resolved)
+            time_ = cfg["time"]
+        except (AttributeError, TypeError, ValueError, KeyError):
+            continue
+        if time_.get("adaptive"):
+            continue
+        dt = float(time_.pop("dt"))
+        groups.setdefault(json.dumps(cfg, sort_keys=True), {}).setdefault(dt, []).append(r)
+    for group in groups.values():
+        seq = [group[dt][0] for dt in sorted(group, reverse=True)]    # coarse to fine
+        if len(seq) < 3:
+            continue
+        finest = seq[-3:]
+        f = [r.metrics.get("f_dom_Hz", math.nan) for r in finest]
+        a = [r.metrics.get("amplitude", math.nan) for r in finest]
+        if not all(r.verdict.status == "finished" and r.chattering for r in finest) \
+                or not all(math.isfinite(x) for x in f + a):
+            continue
+        d1, d2 = abs(f[1] - f[0]), abs(f[2] - f[1])
+        if not (d2 <= d1 and d2 <= DT_FREQUENCY * f[2]
+                and abs(a[2] - a[1]) <= DT_AMPLITUDE * max(a[1], a[2])):
+            continue
+        dts = sorted(group, reverse=True)[-3:]
+        why = (f"{f[2]:.0f} Hz, converged in dt: "
+               + ", ".join(f"{x:.1f}" for x in f) + " Hz at dt "
+               + ", ".join(f"{1e3 * x:g}" for x in dts) + " ms")
+        for same in group.values():
+            r = same[0]
+            fr = r.metrics.get("f_dom_Hz", math.nan)
+            if r.verdict.status == "finished" and r.chattering \
+                    and abs(fr - f[2]) <= DT_SAME_MODE * f[2]:
+                for copy in same:
+                    copy.model_oscillation = why
+
 
 def collect(out: Path, cells: list[Cell]) -> list[Result]:
     results = []
@@ -471,6 +531,7 @@ def collect(out: Path, cells: list[Cell]) -> list[Result]:
         v = _read_verdict(folder) or Verdict("not run", "", "", math.nan)
         results.append(Result(c, v, analyse(folder / "run") if (folder / "run").is_dir()
                               else {}))
+    model_oscillations(results)
     return results
 
 
@@ -503,8 +564,10 @@ def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
     for r in results:
         values = [v for _, v in r.cell.values]
         wall = f"{r.verdict.wall_s:.1f}" if math.isfinite(r.verdict.wall_s) else "-"
-        status = r.verdict.status + (" (chattering)" if r.chattering and
-                                     r.verdict.status == "finished" else "")
+        status = r.verdict.status
+        if r.verdict.status == "finished" and r.chattering:
+            status += (" (the model's oscillation, converged in dt)"
+                       if r.model_oscillation else " (chattering)")
         lines.append("| " + " | ".join([*values, status, r.verdict.why or "", wall,
                                         *(_cell_text(r, k, fmt, scale)
                                           for k, _, fmt, scale in COLUMNS)])
@@ -512,7 +575,7 @@ def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
     return lines
 
 
-STATUS_COLOUR = {"finished": 3, "timeout": 1, "failed": 0, "interrupted": 1, "not run": 1}
+STATUS_COLOUR = {"finished": 4, "timeout": 1, "failed": 0, "interrupted": 1, "not run": 1}
 
 
 def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | None:
@@ -525,33 +588,41 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    rows = study[1] if len(study) > 1 else Sweep("", ("",))
+    if len(study) > 2:          # the sweeps after the first crossed into the rows
+        rows = Sweep(" x ".join(sw.key for sw in study[1:]),
+                     tuple(", ".join(v) for v in itertools.product(
+                         *(sw.values for sw in study[1:]))))
+    else:
+        rows = study[1] if len(study) > 1 else Sweep("", ("",))
     cols = study[0]
     shape = (len(rows.values), len(cols.values))
     grids = {k: np.full(shape, np.nan) for k in ("status", "newton", "hf")}
     peak = np.full(shape, np.nan)
     for r in results:
         vals = dict(r.cell.values)
-        i = rows.values.index(vals[rows.key]) if rows.key else 0
+        i = rows.values.index(", ".join(vals[sw.key] for sw in study[1:])) \
+            if rows.key else 0
         j = cols.values.index(vals[cols.key])
         grids["status"][i, j] = STATUS_COLOUR.get(r.verdict.status, 1) \
-            - (1 if r.verdict.status == "finished" and not r.safe else 0)
+            - (0 if r.safe or r.verdict.status != "finished" else
+               1 if r.safe_but_oscillating else 2)
         grids["newton"][i, j] = r.metrics.get("newton_mean", np.nan)
         grids["hf"][i, j] = 100 * r.metrics.get("hf", np.nan)
         peak[i, j] = 1e-3 * r.metrics.get("contact_pressure_peak_Pa", np.nan)
     titles_hf = "contact force >20 Hz part, %"
     if np.all(np.isnan(grids["hf"])):           # a steady sweep has no force history
         grids["hf"], titles_hf = peak, "peak contact pressure, kPa"
-    fig, axes = plt.subplots(1, 3, figsize=(4 + 1.1 * shape[1] * 3, 1.6 + 0.5 * shape[0]),
+    fig, axes = plt.subplots(1, 3, figsize=(5 + 1.1 * shape[1] * 3, 1.8 + 0.5 * shape[0]),
                              squeeze=False)
-    titles = {"status": "verdict (green safe, yellow finished but chattering or\n"
-                        "overlapping, orange timeout, red failed)",
+    titles = {"status": "verdict (green safe, light green the model's\n"
+                        "oscillation, yellow chattering or overlapping,\n"
+                        "orange timeout, red failed)",
               "newton": "Newton iterations per step", "hf": titles_hf}
     cmaps = {"status": matplotlib.colors.ListedColormap(["#d62728", "#ff7f0e", "#ffdd57",
-                                                         "#2ca02c"]),
+                                                         "#98df8a", "#2ca02c"]),
              "newton": "viridis", "hf": "YlOrRd"}
     for ax, (k, g) in zip(axes[0], grids.items(), strict=True):
-        kw = dict(vmin=-0.5, vmax=3.5) if k == "status" else {}
+        kw = dict(vmin=-0.5, vmax=4.5) if k == "status" else {}
         ax.imshow(g, cmap=cmaps[k], aspect="auto", **kw)
         ax.set_xticks(range(shape[1]), cols.values, rotation=45, fontsize=7)
         ax.set_yticks(range(shape[0]), rows.values, fontsize=7)
@@ -571,19 +642,29 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
 
 
 def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[str]:
-    """Per one-parameter study: the values where the run finished without chattering."""
+    """Per study: the values where the run finished without chattering, those where it
+    finished with the model's own oscillation, and the rest with why."""
     lines = []
     for study, results in zip(studies, by_study, strict=True):
+        def label(r):
+            if len(study) == 1:
+                return r.cell.values[0][1]
+            return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in r.cell.values)
+        safe = [label(r) for r in results if r.safe]
+        model: dict[str, list[str]] = {}          # one entry per oscillation
+        for r in results:
+            if not r.safe and r.safe_but_oscillating:
+                model.setdefault(r.model_oscillation, []).append(label(r))
+        bad = [f"{label(r)} ({_why_not(r)})" for r in results
+               if not r.safe and not r.safe_but_oscillating]
+        with_model = "".join(f"; with the model's own oscillation ({why}) at {'; '.join(at)}"
+                             for why, at in model.items())
         if len(study) != 1:
-            bad = [", ".join(f"{k.split('.')[-1]}={v}" for k, v in r.cell.values)
-                   + f" ({_why_not(r)})" for r in results if not r.safe]
             lines.append(f"- {' x '.join(sw.key for sw in study)}: "
-                         f"{len(results) - len(bad)} of {len(results)} cells safe"
+                         f"{len(safe)} of {len(results)} cells safe" + with_model
                          + (f"; not: {'; '.join(bad)}" if bad else ""))
             continue
-        safe = [r.cell.values[0][1] for r in results if r.safe]
-        bad = [f"{r.cell.values[0][1]} ({_why_not(r)})" for r in results if not r.safe]
-        lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'none'}"
+        lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'none'}" + with_model
                      + (f"; not at {', '.join(bad)}" if bad else ""))
     return lines
 
@@ -617,8 +698,12 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              "contact boundaries overlap by at most 0.1 of the rest gap, and no "
              "contact pressure is negative. The >20 Hz part is the rms of F minus its 50-ms "
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
-             "of F over its last 2 s of contact (a physical oscillation shows the same "
-             "f_dom under dt refinement; chattering does not). Slip: the largest tangential "
+             "of F over its last 2 s of contact. An oscillation is *the model's own* (a "
+             "flutter of the equations, not chattering) when the same cell at its three "
+             f"finest fixed steps finished oscillating, with f_dom's change shrinking from "
+             f"one dt to the next, the last within {DT_FREQUENCY:.0%} and the amplitude's "
+             f"within {DT_AMPLITUDE:.0%}; chattering changes or vanishes with dt instead. "
+             "Slip: the largest tangential "
              "distance between a loaded contact node and its (fixed) partner point. Energy "
              "balance: (kinetic + strain energy gained - work of loads, outflow and contact + "
              "dissipation) over the energy that flowed, whole run (> 0: energy created, an "
@@ -643,7 +728,8 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
             rows.append({"study": s + 1, "cell": r.cell.name,
                          **{k: v for k, v in r.cell.values}, "status": r.verdict.status,
                          "why": r.verdict.why, "wall_s": r.verdict.wall_s,
-                         "chattering": int(r.chattering), **r.metrics,
+                         "chattering": int(r.chattering),
+                         "model_oscillation": r.model_oscillation, **r.metrics,
                          "message": r.verdict.message})
     md = out / "stress.md"
     tmp = md.with_suffix(".md.tmp")

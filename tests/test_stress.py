@@ -118,6 +118,49 @@ def test_a_bouncing_contact_is_chattering():
     assert r.chattering and not r.safe
 
 
+def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False, hf=0.22):
+    """A fake cell result: its resolved config (only what grouping reads) and numbers."""
+    resolved = json.dumps({"contact": {"penalty": penalty},
+                           "time": {"dt": dt, "adaptive": adaptive, "end": 10.0}})
+    cell = stress.Cell(0, (("time.dt", f"{dt:g}"), ("contact.penalty", f"{penalty:g}")), (),
+                       f"p{penalty:g}_dt{dt:g}", resolved)
+    return stress.Result(cell, stress.Verdict(status, "", "", 1.0),
+                         {"hf": hf, "open_fraction": 0.0, "f_dom_Hz": f,
+                          "amplitude": amplitude})
+
+
+def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
+    """The damped scene at 2x load (docs/stress/damped_load2_dt): 112.3, 120.4, 123.8 Hz at
+    dt 2, 1, 0.5 ms is the model's flutter; a frequency that doubles with each halving of
+    dt, one whose finest dt failed, and adaptive cells (dt only a first step) are not."""
+    converging = [_cell(0.01, 60.0, 0.05), _cell(0.002, 112.3, 0.10), _cell(0.001, 120.4),
+                  _cell(0.0005, 123.8, 0.139)]
+    moving = [_cell(dt, f, penalty=1e12) for dt, f in ((0.002, 40.0), (0.001, 80.0),
+                                                       (0.0005, 160.0))]
+    failed = [_cell(0.002, 112.3, penalty=1e8), _cell(0.001, 120.4, penalty=1e8),
+              _cell(0.0005, 123.8, penalty=1e8, status="failed")]
+    adaptive = [_cell(dt, f, penalty=1e10, adaptive=True)
+                for dt, f in ((0.002, 112.3), (0.001, 120.4), (0.0005, 123.8))]
+    results = converging + moving + failed + adaptive
+    stress.model_oscillations(results)
+    assert [bool(r.model_oscillation) for r in converging] == [False, True, True, True]
+    assert "124 Hz, converged in dt: 112.3, 120.4, 123.8 Hz at dt 2, 1, 0.5 ms" \
+        == converging[-1].model_oscillation
+    assert all(r.chattering and not r.safe and r.safe_but_oscillating
+               for r in converging[1:])
+    assert not any(r.model_oscillation for r in moving + failed + adaptive)
+    study = [stress.Sweep("time.dt", ("0.01", "0.002", "0.001", "0.0005")),
+             stress.Sweep("contact.penalty", ("1e9", "1e12", "1e8", "1e10"))]
+    line, = stress.envelope([study], [results])
+    assert ("with the model's own oscillation (124 Hz, converged in dt: 112.3, 120.4, 123.8 "
+            "Hz at dt 2, 1, 0.5 ms) at dt=0.002, penalty=1e+09; dt=0.001, penalty=1e+09; "
+            "dt=0.0005, penalty=1e+09; not:") in line
+    assert "dt=0.0005, penalty=1e+12 (oscillating at 160 Hz)" in line
+    table = "\n".join(stress.study_table(study, results))
+    assert table.count("(the model's oscillation, converged in dt)") == 3
+    assert table.count("(chattering)") == 9     # the rest that finished (60 Hz: another mode)
+
+
 def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):
     import os
 
