@@ -89,6 +89,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="wall-time limit of each cell (default 1800)")
     sp.add_argument("--rerun", action="store_true",
                     help="run again the cells that failed or ran out of time")
+    sp.add_argument("--dt-check", action="store_true",
+                    help="run each finished fixed-step cell whose contact force oscillates "
+                         "again at dt/2 and dt/4: an oscillation that converges in dt is "
+                         "the model's own, not chattering")
     sp.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="the map's folder: stress.md, stress.csv, heat maps, cells/")
     sp = sub.add_parser("bench", help="benchmarks against published values (slow)")
@@ -179,7 +183,7 @@ def cmd_stress(args) -> int:
     try:
         md = stress.stress(Path(args.case), Path(args.output), args.sweep, args.overrides,
                            args.jobs, args.limit, args.ranks, args.rerun, command,
-                           say=lambda line: say(line))
+                           say=lambda line: say(line), dt_check=args.dt_check)
     except Stopped as e:
         say(f"fsi-contact: stress stopped ({e}); the cells done are kept and reported in "
             f"{Path(args.output) / 'stress.md'}; run the same command again to go on",

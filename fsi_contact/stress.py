@@ -138,7 +138,7 @@ def build_grid(case: Path, studies: list[list[Sweep]], base_overrides: list[str]
     naming the cell, before anything runs). Cells whose resolved configs agree share a
     folder (the baseline is in every study once), named by what differs from the case."""
     base = config.load(case, base_overrides)
-    base_resolved = json.dumps(dataclasses.asdict(base), sort_keys=True, default=str)
+    base_resolved = _resolved(base)
     cells = []
     for s, sweeps in enumerate(studies):
         for values in itertools.product(*(sw.values for sw in sweeps)):
@@ -149,7 +149,7 @@ def build_grid(case: Path, studies: list[list[Sweep]], base_overrides: list[str]
                 cfg = config.load(case, [*base_overrides, *sets])
             except config.ConfigError as e:
                 raise StressError(f"stress cell {label}: {e}") from None
-            resolved = json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
+            resolved = _resolved(cfg)
             differing = tuple((k, v) for k, v in pairs
                               if config.load(case, [*base_overrides,
                                                     *assignments(k, v, base)]) != base)
@@ -160,6 +160,43 @@ def build_grid(case: Path, studies: list[list[Sweep]], base_overrides: list[str]
         while names.setdefault(c.name, c.resolved) != c.resolved:
             c.name += "_"
     return cells
+
+
+def _resolved(cfg: config.Config) -> str:
+    return json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
+
+
+DT_CHECK = ("dt", "dt/2", "dt/4")
+DT_CHECK_KEY = "dt check of"
+
+
+def dt_check_cells(case: Path, cells: list[Cell], results: list[Result], study: int
+                   ) -> tuple[list[Sweep], list[Cell]]:
+    """The study `--dt-check` adds: each finished fixed-step cell whose contact force
+    oscillates and is not yet told apart (no converging dt sequence in the grid), again at
+    dt/2 and dt/4, so that model_oscillations can see whether the oscillation converges.
+    Returns the study's sweeps (the cells, the steps) and its cells (the cell itself at "dt";
+    a step the grid already has shares that cell's folder)."""
+    folder_of = {c.resolved: c.name for c in cells}
+    picked: dict[str, Result] = {}
+    for r in results:
+        if r.verdict.status == "finished" and r.chattering and not r.model_oscillation \
+                and not json.loads(r.cell.resolved)["time"]["adaptive"]:
+            picked.setdefault(r.cell.name, r)
+    extra = []
+    for name, r in picked.items():
+        dt = float(json.loads(r.cell.resolved)["time"]["dt"])
+        for fraction, label in zip((1, 2, 4), DT_CHECK, strict=True):
+            values = ((DT_CHECK_KEY, name), ("time.dt", label))
+            if fraction == 1:
+                extra.append(Cell(study, values, r.cell.overrides, name, r.cell.resolved))
+                continue
+            sets = (*r.cell.overrides, f"time.dt={dt / fraction!r}")
+            finer = _resolved(config.load(case, list(sets)))
+            folder = folder_of.setdefault(finer, f"{name}__dt-{dt / fraction:g}")
+            extra.append(Cell(study, values, sets, folder, finer))
+    sweeps = [Sweep(DT_CHECK_KEY, tuple(picked)), Sweep("time.dt", DT_CHECK)]
+    return sweeps, extra
 
 
 def default_studies(case: Path, base_overrides: list[str]) -> list[list[Sweep]]:
@@ -644,12 +681,13 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
 def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[str]:
     """Per study: the values where the run finished without chattering, those where it
     finished with the model's own oscillation, and the rest with why."""
+    def label(r):
+        if len(r.cell.values) == 1:
+            return r.cell.values[0][1]
+        return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in r.cell.values)
+
     lines = []
     for study, results in zip(studies, by_study, strict=True):
-        def label(r):
-            if len(study) == 1:
-                return r.cell.values[0][1]
-            return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in r.cell.values)
         safe = [label(r) for r in results if r.safe]
         model: dict[str, list[str]] = {}          # one entry per oscillation
         for r in results:
@@ -746,7 +784,8 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
 
 
 def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], jobs: int,
-           limit_s: float, ranks: int, rerun: bool, command: str, say=print) -> Path:
+           limit_s: float, ranks: int, rerun: bool, command: str, say=print,
+           dt_check: bool = False) -> Path:
     if not case.is_file():
         raise StressError(f"{case}: no such case file")
     if jobs < 1 or ranks < 1 or not limit_s > 0:
@@ -759,6 +798,14 @@ def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], 
     with _only_one(out):
         try:
             run_cells(case, out, cells, jobs, limit_s, launcher, rerun, say)
+            if dt_check:
+                check, extra = dt_check_cells(case, cells, collect(out, cells),
+                                              len(studies))
+                if extra:
+                    studies, cells = [*studies, check], [*cells, *extra]
+                    say(f"stress: --dt-check: {len(check[0].values)} oscillating cells "
+                        "again at dt/2 and dt/4")
+                    run_cells(case, out, extra, jobs, limit_s, launcher, rerun, say)
         finally:                          # the report of what is done, also after a stop
             md = write_report(out, case, studies, cells, command, limit_s)
     return md

@@ -161,6 +161,47 @@ def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
     assert table.count("(chattering)") == 9     # the rest that finished (60 Hz: another mode)
 
 
+def _done_cell(folder, f_hz):
+    """A cell folder as a finished run leaves it: a contact force ramping from t = 1 s with
+    10 % of its mean oscillating at f_hz."""
+    t = np.arange(0.0, 4.0, 2e-4)
+    ramp = _ramp(t)
+    force = np.where(ramp > 0, ramp * (1 + 0.1 * np.sin(2 * np.pi * f_hz * t)), 0.0)
+    (folder / "run").mkdir(parents=True)
+    with open(folder / "run" / "series.csv", "w") as out:
+        out.write("t_s,contact_force_N_per_m,contact_pressure_min_Pa,contact_pressure_max_Pa\n")
+        out.writelines(f"{a!r},{b!r},0.0,{10 * b!r}\n" for a, b in zip(t, force, strict=True))
+    (folder / "cell.json").write_text(json.dumps(dict(status="finished", why="", message="",
+                                                      wall_s=1.0)))
+
+
+@pytest.mark.parametrize("frequencies, model", [((112.3, 120.4, 123.8), True),
+                                                ((40.0, 80.0, 160.0), False)])
+def test_dt_check_reruns_an_oscillating_cell_at_dt_2_and_dt_4_and_tells_it_apart(
+        tmp_path, frequencies, model):
+    """--dt-check adds each oscillating fixed-step cell at dt/2 and dt/4 (cells found done
+    here, so nothing runs) and the report says which oscillation converges in dt."""
+    case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false", "time.dt=0.002"]
+    cells = stress.build_grid(case, [[stress.Sweep("contact.penalty", ("1e9",))]], base)
+    study, extra = stress.dt_check_cells(case, cells, [
+        stress.Result(cells[0], stress.Verdict("finished", "", "", 1.0),
+                      {"hf": 0.07, "open_fraction": 0.0, "f_dom_Hz": 112.3,
+                       "amplitude": 0.1})], 1)
+    assert [c.name for c in extra] == ["baseline", "baseline__dt-0.001", "baseline__dt-0.0005"]
+    assert [json.loads(c.resolved)["time"]["dt"] for c in extra] == [0.002, 0.001, 0.0005]
+    for name, f in zip([c.name for c in extra], frequencies, strict=True):
+        _done_cell(tmp_path / "cells" / name, f)
+    lines = []
+    md = stress.stress(case, tmp_path, ["contact.penalty=1e9"], base, 1, 60.0, 1, False,
+                       "test", say=lines.append, dt_check=True)
+    assert "--dt-check: 1 oscillating cells again at dt/2 and dt/4" in "\n".join(lines)
+    assert "stress: 3 cells, 3 already done, 0 to run" in "\n".join(lines)   # the check's
+    text = md.read_text()
+    assert "## 2. dt check of x time.dt" in text
+    assert ("with the model's own oscillation (124 Hz, converged in dt" in text) == model
+    assert ("(oscillating at 160 Hz)" in text) == (not model)
+
+
 def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):
     import os
 
