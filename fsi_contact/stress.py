@@ -702,7 +702,7 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
                          f"{len(safe)} of {len(results)} cells safe" + with_model
                          + (f"; not: {'; '.join(bad)}" if bad else ""))
             continue
-        lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'none'}" + with_model
+        lines.append(f"- {study[0].key}: safe at {', '.join(safe) or 'no value'}" + with_model
                      + (f"; not at {', '.join(bad)}" if bad else ""))
     return lines
 
