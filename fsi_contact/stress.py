@@ -496,17 +496,19 @@ class Result:
         return self.metrics.get("overlap_of_gap", 0.0) > OVERLAP_SAFE
 
     @property
-    def safe(self) -> bool:
-        return (self.verdict.status == "finished" and not self.chattering
-                and not self.overlapping
+    def _sound(self) -> bool:
+        """Finished, no overlap beyond OVERLAP_SAFE, no negative contact pressure."""
+        return (self.verdict.status == "finished" and not self.overlapping
                 and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
+
+    @property
+    def safe(self) -> bool:
+        return self._sound and not self.chattering
 
     @property
     def safe_but_oscillating(self) -> bool:
         """Safe but for an oscillation of the contact force that is the model's own."""
-        return (self.verdict.status == "finished" and bool(self.model_oscillation)
-                and not self.overlapping
-                and not self.metrics.get("contact_pressure_min_Pa", 0.0) < 0)
+        return self._sound and bool(self.model_oscillation)
 
 
 # A contact-force oscillation is the model's (a flutter the equations have), not chattering,
@@ -625,20 +627,15 @@ def heat_map(study: list[Sweep], results: list[Result], png: Path) -> Path | Non
         import matplotlib.pyplot as plt
     except ImportError:
         return None
-    if len(study) > 2:          # the sweeps after the first crossed into the rows
-        rows = Sweep(" x ".join(sw.key for sw in study[1:]),
-                     tuple(", ".join(v) for v in itertools.product(
-                         *(sw.values for sw in study[1:]))))
-    else:
-        rows = study[1] if len(study) > 1 else Sweep("", ("",))
+    rows = Sweep(" x ".join(sw.key for sw in study[1:]),        # the other sweeps crossed
+                 tuple(", ".join(v) for v in itertools.product(*(sw.values for sw in study[1:]))))
     cols = study[0]
     shape = (len(rows.values), len(cols.values))
     grids = {k: np.full(shape, np.nan) for k in ("status", "newton", "hf")}
     peak = np.full(shape, np.nan)
     for r in results:
         vals = dict(r.cell.values)
-        i = rows.values.index(", ".join(vals[sw.key] for sw in study[1:])) \
-            if rows.key else 0
+        i = rows.values.index(", ".join(vals[sw.key] for sw in study[1:]))
         j = cols.values.index(vals[cols.key])
         grids["status"][i, j] = STATUS_COLOUR.get(r.verdict.status, 1) \
             - (0 if r.safe or r.verdict.status != "finished" else
@@ -691,7 +688,7 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
         safe = [label(r) for r in results if r.safe]
         model: dict[str, list[str]] = {}          # one entry per oscillation
         for r in results:
-            if not r.safe and r.safe_but_oscillating:
+            if r.safe_but_oscillating:          # (set on chattering cells only)
                 model.setdefault(r.model_oscillation, []).append(label(r))
         bad = [f"{label(r)} ({_why_not(r)})" for r in results
                if not r.safe and not r.safe_but_oscillating]
