@@ -235,6 +235,10 @@ class Solver:
         "Newton iterations; the residual test is the same, so is the answer "
         "(docs/time-stepping.md)"))
     max_retries: int = spec(6, ge=0, le=30, doc="halvings of dt after a failed Newton solve")
+    newton_test: Literal["residual", "error"] = spec("error", doc=(
+        "adaptive runs: error = also stop when the Newton correction, in the time-error "
+        "norm, is estimated within a third of the step's error tolerance (IDA's test); "
+        "residual = the residual test alone (fixed-step runs always use it)"))
     linear_solver: Literal["auto", "mumps", "umfpack"] = spec(
         "auto", doc="sparse LU: auto = UMFPACK on one process (faster solves), MUMPS on more")
     petsc_options: dict[str, PetscValue] = field(default_factory=dict)

@@ -300,6 +300,8 @@ class Simulation:
         targets = output_times(end, cfg.output.interval)
         pb.set_time(0.0)
         self.error_norm = ErrorNorm(pb, cfg.time, self.log)
+        if cfg.time.adaptive and cfg.solver.newton_test == "error":
+            self.solver.correction_norm = self.error_norm.correction
         algebraic = np.asarray(pb.collapsed["p"][1]) if "p" in pb.index else None
         stepper = self.stepper = Stepper(self._stepper_settings(), 0.0, pb.w.x.array,
                                          targets, self.error_norm, algebraic)
@@ -565,6 +567,7 @@ class ErrorNorm:
         for name in [*self.dofs, *(["contact_pressure"] if problem.contact else [])]:
             given = getattr(tc.atol, name)
             self.atol[name] = given if given is not None else tc.rtol * reference[name]
+        self.newton_atol = dict(self.atol)   # Newton's test looks at the pressure too
         if tc.atol.pressure is None:
             # the pressure of incompressible flow is an index-2 algebraic variable: its
             # predictor difference follows every acceleration of the structure, not the
@@ -575,10 +578,20 @@ class ErrorNorm:
                 + ", ".join(f"{n} {a:.3g} {UNITS[n]}" for n, a in self.atol.items()
                             if a is not None))
 
+    def correction(self, dx, x) -> float:
+        """The size of a Newton correction dx at the iterate x (local arrays, ghosts
+        included) in the same norm, every field in (the pressure too: an iterate's pressure
+        must converge with the rest); infinite while a contact node still opens or closes
+        (the contraction of an active-set change says nothing about the error left)."""
+        return self._norm(dx, x, x, False, self.newton_atol, switches_count=True)[0]
+
     def __call__(self, e, y, y_ref, first):
+        return self._norm(e, y, y_ref, first, self.atol)
+
+    def _norm(self, e, y, y_ref, first, atol, switches_count=False):
         names, sums = [], []       # per field: sum e^2, sum y^2, sum y_ref^2, count
         for name, dofs in self.dofs.items():
-            if name == "pressure" and (first or self.atol[name] is None):
+            if name == "pressure" and (first or atol[name] is None):
                 continue        # algebraic (first: its start value is not a state)
             names.append(name)
             sums += [float(e[dofs] @ e[dofs]), float(y[dofs] @ y[dofs]),
@@ -589,11 +602,14 @@ class ErrorNorm:
             names.append("contact_pressure")
             sums += [float((p_new - p_low) @ (p_new - p_low)), float(p_new @ p_new),
                      float(p_low @ p_low), p_new.size]
+            if switches_count and self.comm.allreduce(
+                    int(np.count_nonzero((p_new > 0) != (p_low > 0))), op=MPI.SUM):
+                return math.inf, "contact_pressure"
         totals = self.comm.allreduce(np.array(sums, dtype=float), op=MPI.SUM).reshape(-1, 4)
         count = np.maximum(totals[:, 3], 1.0)
         rms_e = np.sqrt(totals[:, 0] / count)
         rms_y = np.sqrt(np.maximum(totals[:, 1], totals[:, 2]) / count)
-        norms = rms_e / (self.rtol * rms_y + np.array([self.atol[n] for n in names]))
+        norms = rms_e / (self.rtol * rms_y + np.array([atol[n] for n in names]))
         worst = int(np.argmax(norms))
         return float(norms[worst]), names[worst]
 

@@ -35,6 +35,7 @@ SLOW_RATE = 0.25          # below this contraction a kept matrix is never rebuil
 REBUILD_COST = 12.0       # a Jacobian + factorisation, in Newton iterations of a kept one
 FLOOR_FACTOR = 100.0     # a stalled residual within this of the tolerance is converged
 ALPHA_BAND = 4.0          # ... or when alpha_0 has moved by more than this factor
+NEWTON_EPS = 0.33         # the Newton error allowed, in units of the time-error tolerance
 
 
 class SolverDiverged(FsiContactError):
@@ -194,6 +195,8 @@ class NewtonSolver:
         self.x = problem.w.vector.copy()
         self.dx = problem.w.vector.copy()
         self.jacobian_alpha: float | None = None   # alpha_0 when the matrix was built
+        # adaptive runs: the time-error norm of a correction (dx, x as local arrays)
+        self.correction_norm = None
         self.fresh_next = False                    # rebuild at the next solve (after failure)
         self._built_at = {"kept": None, "first": None}   # for checkpoints: reuse_state()
 
@@ -245,7 +248,7 @@ class NewtonSolver:
         self.problem.jacobian(snes, x, A, P)
         self._note_jacobian()
 
-    def _rebuild_pays(self, norm, previous, target, left) -> bool:
+    def _rebuild_pays(self, norm, previous, target, left, corrections=()) -> bool:
         """Whether a fresh Jacobian and factorisation are worth their cost now: the
         iterations the kept matrix would still need at its observed contraction, against
         a rebuild, which costs REBUILD_COST iterations (residual + back-substitution;
@@ -258,6 +261,10 @@ class NewtonSolver:
             if rate >= 1.0:
                 return True                     # not contracting at all
             needed = math.log(target / norm) / math.log(rate)
+            left_over = rate / (1.0 - rate) * corrections[-1] if corrections else math.inf
+            if left_over < math.inf:            # the error test may pass sooner (not while
+                needed = min(needed, max(       # a contact node still switches: inf)
+                    math.log(NEWTON_EPS / max(left_over, 1e-300)) / math.log(rate), 0.0))
             if needed > left:
                 return True
             return needed > REBUILD_COST
@@ -323,10 +330,12 @@ class NewtonSolver:
         r0 = norm
         info.residual_history.append(norm)
         previous = None
+        small = False                           # the error test on the corrections passed
+        corrections = []                        # their norms since the matrix was built
         for it in range(s.max_iterations + 1):
             if not math.isfinite(norm):
                 raise SolverDiverged(-4, it, norm, info.residual_history, built)
-            if norm <= s.atol or norm <= s.rtol * r0 or self._at_floor(info, s, r0):
+            if small or norm <= s.atol or norm <= s.rtol * r0 or self._at_floor(info, s, r0):
                 info.iterations += it
                 info.residual = norm
                 return
@@ -334,9 +343,10 @@ class NewtonSolver:
                 break
             if self.jacobian_alpha is None or not s.reuse_jacobian \
                     or self._rebuild_pays(norm, previous, max(s.atol, s.rtol * r0),
-                                          s.max_iterations - it):
+                                          s.max_iterations - it, corrections):
                 self._jacobian(x, info)
                 built = True
+                corrections = []
             t0 = time.perf_counter()
             self.ksp.solve(self.problem.b, dx)
             info.seconds_solve += time.perf_counter() - t0
@@ -344,11 +354,31 @@ class NewtonSolver:
                 info.iterations += it + 1
                 raise SolverDiverged(-3, it + 1, norm, info.residual_history, built)
             x.axpy(-1.0, dx)
+            if self.correction_norm is not None:
+                small = self._correction_small(dx, x, corrections)
             previous = norm
             norm = self._residual(x, info)
             info.residual_history.append(norm)
         info.iterations += it
         raise SolverDiverged(-5, it, norm, info.residual_history, built)
+
+    def _correction_small(self, dx, x, corrections: list[float]) -> bool:
+        """IDA's convergence test (Brenan, Campbell & Petzold 1995, 5.2.2): the error left
+        in the iterate is about rate / (1 - rate) times the last correction, the rate
+        measured on the corrections of this solve since the matrix was built; it passes
+        when that is within NEWTON_EPS of the time-error tolerance, so the Newton error is
+        a third of the error a step is allowed. Unlike IDA, a rate kept from earlier solves
+        is not trusted for a first correction: on the damped paper's scene that accepted
+        one-iteration solves whose error then set the steps (1,750 instead of 368)."""
+        for v in (dx, x):
+            v.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        with dx.localForm() as d, x.localForm() as y:
+            size = self.correction_norm(d.array_r, y.array_r)
+        corrections.append(size)
+        if len(corrections) == 1:
+            return size <= 1e-4 * NEWTON_EPS
+        rate = (size / corrections[0]) ** (1.0 / (len(corrections) - 1))
+        return rate < 1.0 and rate / (1.0 - rate) * size <= NEWTON_EPS
 
     @staticmethod
     def _at_floor(info: SolveInfo, s, r0: float) -> bool:

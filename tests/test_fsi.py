@@ -1,6 +1,9 @@
 """The monolithic problem on real scenes: exact interface, pinned pressure, conservation,
 retries, and the Turek-Hron benchmarks on coarse meshes against the published values."""
 
+import math
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import ufl
@@ -254,6 +257,38 @@ def test_newton_at_its_round_off_floor_just_above_the_tolerance_has_converged(tm
     assert np.all(rows["accepted"] == 1) and len(rows) == 2
     assert np.all(rows["residual"] < 10 * 1e-14)
     assert np.any(rows["residual"] > 1e-14)             # the floor is above atol
+
+
+@pytest.mark.parametrize("corrections, stops_after", [
+    ([1.0, 0.5, 0.25, 0.125], 3),       # rate 0.5: error left ~ the last correction
+    ([1.0, 0.1, 0.01], 2),              # rate 0.1: 0.011 left after the second
+    ([1e-5, 1e-6], 1),                  # a first correction far below the tolerance
+    ([0.01, 0.001], 2),                 # ... not merely below it: no rate is known yet
+    ([1.0, 1.2, 1.5, 2.0], None),       # not contracting: never small
+], ids=["rate_0.5", "rate_0.1", "tiny_first", "small_first", "diverging"])
+def test_newton_error_test_stops_when_the_error_left_is_a_third_of_the_tolerance(
+        corrections, stops_after):
+    """The error left after a correction of size s at contraction rate r is about
+    s r / (1 - r) (IDA's estimate), in units of the step's error tolerance."""
+    sizes = iter(corrections)
+    stub = SimpleNamespace(correction_norm=lambda dx, x: next(sizes))
+    v = PETSc.Vec().createSeq(2, comm=MPI.COMM_SELF)
+    seen = []
+    stopped = next((k + 1 for k in range(len(corrections))
+                    if NewtonSolver._correction_small(stub, v, v, seen)), None)
+    assert stopped == stops_after
+
+
+def test_the_rebuild_rule_counts_on_the_error_test_only_where_it_can_pass():
+    """A kept matrix contracting at 0.5 needs 26 more iterations to the residual's 1e-8, but
+    only about 2 to the error test after a correction of one tolerance; while a contact
+    node still switches the correction's norm is inf and only the residual counts (that
+    case crashed two work-precision runs with a math domain error)."""
+    keep = NewtonSolver._rebuild_pays
+    assert keep(None, 0.5, 1.0, 1e-8, 20, [math.inf]) is True         # 25.6 > 20 left
+    assert keep(None, 0.5, 1.0, 1e-2, 20, [math.inf]) is False        # 5.6: keep it
+    assert keep(None, 0.5, 1.0, 1e-8, 20, [1.0]) is False             # 1.6 to the error test
+    assert keep(None, 0.5, 1.0, 1e-8, 20, []) is True                 # no correction yet
 
 
 def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):

@@ -55,3 +55,16 @@ def test_an_adaptive_run_agrees_with_a_fine_fixed_run_within_its_tolerance():
             # the global error of a controlled run is a modest multiple of rtol
             assert ad.quantities[name] == pytest.approx(fine.quantities[name],
                                                         rel=10 * rtol), (name, rtol)
+
+
+def test_newton_stopped_by_the_error_test_takes_fewer_iterations_for_the_same_accuracy():
+    """An adaptive run stops Newton when the error left in the iterate is estimated within
+    a third of the step's tolerance (IDA's test), not at the residual's 1e-8: measured 169
+    against 361 iterations here, errors against the fine run 1.3e-3 against 2.9e-3."""
+    fine = run("time.scheme=bdf2", "time.dt=0.0001")
+    adaptive = ("time.adaptive=true", "time.rtol=1e-3", "time.dt=0.0005")
+    by_error = run(*adaptive)
+    by_residual = run(*adaptive, "solver.newton_test=residual")
+    assert by_error.newton_iterations < 0.75 * by_residual.newton_iterations
+    for name in QOIS:
+        assert by_error.quantities[name] == pytest.approx(fine.quantities[name], rel=1e-2)
