@@ -494,13 +494,16 @@ class Problem:
         self.timers.jacobian += time.perf_counter() - t0 - (self.timers.contact - c0)
 
     # ------------------------------------------------------------------ error norms
-    def error_dofs(self) -> dict[str, np.ndarray]:
+    def error_dofs(self, every_dof: bool = False) -> dict[str, np.ndarray]:
         """Owned local dofs of each field that the time-error norm looks at: the fluid's
         velocity (off the structure), the structure's displacement (the fluid mesh's follows
         from it), the fluid's pressure; never a Dirichlet or pinned dof (their values are
         set). The structure's velocity is left out: a vibration of the leaflets that moves
         them by nothing measurable (the contact nodes ringing on the penalty spring at 1e5-
-        1e6 rad/s) would otherwise set the step; its displacement is what matters."""
+        1e6 rad/s) would otherwise set the step; its displacement is what matters.
+        `every_dof`: every free dof of each field (Newton's test: an iterate must converge
+        in all of them; a structure velocity left unconverged on a kept matrix breaks
+        v = d' and feeds an energy error into the next steps)."""
         n_owned = self.W.dofmap.index_map.size_local * self.W.dofmap.index_map_bs
         fixed = np.zeros(len(self.w.x.array), dtype=bool)
         for bc in self.bcs:
@@ -508,7 +511,9 @@ class Problem:
         out = {}
         for name in self.names:
             dofs = np.asarray(self.collapsed[name][1])
-            if name == "d":
+            if every_dof:
+                pass
+            elif name == "d":
                 if not self.physics.structure:
                     continue
                 dofs = self._structure_dofs("d")

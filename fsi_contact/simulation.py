@@ -562,12 +562,17 @@ class ErrorNorm:
         # sizes below which a field's values are noise, as fractions of the scene's scales
         reference = {"velocity": 1e-2 * sc.velocity, "displacement": 1e-3 * sc.length,
                      "pressure": 1e-2 * sc.stress, "contact_pressure": 1e-2 * sc.stress}
-        self.dofs = problem.error_dofs()
-        self.atol = {}
-        for name in [*self.dofs, *(["contact_pressure"] if problem.contact else [])]:
+
+        def tolerance(name):
             given = getattr(tc.atol, name)
-            self.atol[name] = given if given is not None else tc.rtol * reference[name]
-        self.newton_atol = dict(self.atol)   # Newton's test looks at the pressure too
+            return given if given is not None else tc.rtol * reference[name]
+
+        contact = ["contact_pressure"] if problem.contact else []
+        self.dofs = problem.error_dofs()
+        self.atol = {name: tolerance(name) for name in [*self.dofs, *contact]}
+        # Newton's test looks at every free dof of every field, the pressure too
+        self.newton_dofs = problem.error_dofs(every_dof=True)
+        self.newton_atol = {name: tolerance(name) for name in [*self.newton_dofs, *contact]}
         if tc.atol.pressure is None:
             # the pressure of incompressible flow is an index-2 algebraic variable: its
             # predictor difference follows every acceleration of the structure, not the
@@ -580,17 +585,19 @@ class ErrorNorm:
 
     def correction(self, dx, x) -> float:
         """The size of a Newton correction dx at the iterate x (local arrays, ghosts
-        included) in the same norm, every field in (the pressure too: an iterate's pressure
-        must converge with the rest); infinite while a contact node still opens or closes
+        included) in the same norm, over every free dof of every field (the pressure, the
+        structure's velocity and the fluid mesh too: an iterate must converge in all of
+        them); infinite while a contact node still opens or closes
         (the contraction of an active-set change says nothing about the error left)."""
-        return self._norm(dx, x, x, False, self.newton_atol, switches_count=True)[0]
+        return self._norm(dx, x, x, False, self.newton_atol, self.newton_dofs,
+                          switches_count=True)[0]
 
     def __call__(self, e, y, y_ref, first):
-        return self._norm(e, y, y_ref, first, self.atol)
+        return self._norm(e, y, y_ref, first, self.atol, self.dofs)
 
-    def _norm(self, e, y, y_ref, first, atol, switches_count=False):
+    def _norm(self, e, y, y_ref, first, atol, field_dofs, switches_count=False):
         names, sums = [], []       # per field: sum e^2, sum y^2, sum y_ref^2, count
-        for name, dofs in self.dofs.items():
+        for name, dofs in field_dofs.items():
             if name == "pressure" and (first or atol[name] is None):
                 continue        # algebraic (first: its start value is not a state)
             names.append(name)

@@ -10,6 +10,11 @@ iteration with `reuse_jacobian: false` (plain Newton). Second try, if Newton wit
 matrix fails: PETSc SNES with a line search from the same guess. The MUMPS symbolic
 analysis is done once per run (the pattern never changes).
 
+An adaptive run (`correction_norm` set) may also stop sooner, on IDA's test: when the error
+left in the iterate, estimated from the contraction of the corrections, is within
+NEWTON_EPS of the time step's error tolerance (docs/time-stepping.md). That tolerance, not
+the matrix kept, decides; fixed-step runs have no such tolerance and use the residual alone.
+
 The SNES iterate is a separate vector, never the state Function's own (SNES evaluates the
 residual at line-search trial points; aliasing corrupts its iterate: notes/dolfinx-0.5.2 §4).
 """

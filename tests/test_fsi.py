@@ -19,7 +19,7 @@ from fsi_contact.bench import TUREK_HRON
 from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
-from fsi_contact.simulation import MeshFolds, Simulation, SimulationStopped
+from fsi_contact.simulation import ErrorNorm, MeshFolds, Simulation, SimulationStopped
 from fsi_contact.solver import NewtonSolver
 from fsi_contact.tags import CELL_TAGS, FACET_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
@@ -277,6 +277,27 @@ def test_newton_error_test_stops_when_the_error_left_is_a_third_of_the_tolerance
     stopped = next((k + 1 for k in range(len(corrections))
                     if NewtonSolver._correction_small(stub, v, v, seen)), None)
     assert stopped == stops_after
+
+
+@pytest.mark.parametrize("case", ["seed_new.yaml", "turek_hron_csm3.yaml"])
+def test_newtons_error_test_sees_every_free_dof(case):
+    """The time-error norm leaves out the structure's velocity, the fluid mesh and the
+    pressure; Newton's test must not: on CSM3 a structure velocity left unconverged on a
+    kept matrix fed an energy error into the next steps (rtol 1e-5: 1.2e-3 off the
+    extrapolated fixed-step values, against 2.7e-4 with it in)."""
+    cfg = config.load(CONFIGS / case, ["time.adaptive=true", "time.end=0.01",
+                                       "output.interval=0.01"])
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    p = sim.problem
+    norm = ErrorNorm(p, cfg.time, lambda message: None)
+    n_owned = p.W.dofmap.index_map.size_local * p.W.dofmap.index_map_bs
+    fixed = np.zeros(len(p.w.x.array), dtype=bool)
+    for bc in p.bcs:
+        fixed[bc.dof_indices()[0]] = True
+    free = np.flatnonzero(~fixed[:n_owned])
+    seen = np.concatenate(list(norm.newton_dofs.values()))
+    assert np.array_equal(np.sort(seen), free)              # each free dof once
+    assert set(norm.newton_atol) >= set(norm.newton_dofs)   # each with its tolerance
 
 
 def test_the_rebuild_rule_counts_on_the_error_test_only_where_it_can_pass():
