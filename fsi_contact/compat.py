@@ -98,3 +98,20 @@ def cell_diameters(msh, cells: np.ndarray) -> np.ndarray:
     if DOLFINX_09:
         return msh.h(msh.topology.dim, cells)
     return dolfinx.cpp.mesh.h(msh._mesh, msh.topology.dim, cells)
+
+
+def interpolator(g):
+    """A setter g <- f(x) for a callable f, with the interpolation points computed once.
+    On 0.5.2, g.interpolate(f) first offers f to the C++ overloads, whose TypeError message
+    prints the cell array: 1.5 ms per call, 8 % of an adaptive step of the paper's scene."""
+    V = g.function_space
+    msh = V.mesh
+    imap = msh.topology.index_map(msh.topology.dim)
+    cells = np.arange(imap.size_local + imap.num_ghosts, dtype=np.int32)
+    if DOLFINX_09:
+        return lambda f: g.interpolate(f, cells)
+    x = dolfinx.cpp.fem.interpolation_coords(V.element, cpp_mesh(msh), cells)
+
+    def set_values(f):
+        g._cpp_object.interpolate(np.asarray(f(x), dtype=g.dtype), cells)
+    return set_values

@@ -284,7 +284,7 @@ class Problem:
             g = fem.Function(V)
             self.bcs.append(fem.dirichletbc(g, dofs, self.sub[c.field]))
             if c.value is not None:
-                self._profiles.append((g, c.value))
+                self._profiles.append((compat.interpolator(g), c.value))
         if "p" in self.index:
             self.bcs.append(self._pin_pressure_off_fluid())
 
@@ -402,8 +402,8 @@ class Problem:
             P.value = load.pressure(t)
         for g, history in self.accelerations:
             g.value[:] = history(t)
-        for g, profile in self._profiles:
-            g.interpolate(lambda x, f=profile: f(x, t))
+        for set_values, profile in self._profiles:
+            set_values(lambda x, f=profile: f(x, t))
         for value, history in self._component_values:
             value.value = history(t)
 
