@@ -288,21 +288,24 @@ class ContactCoupling:
             out.append((gap, law.hertz_pressure_np(gap, tau, self.cfg.penalty)))
         return out
 
-    def pressures_of(self, state: np.ndarray) -> np.ndarray:
+    def pressures_of(self, state: np.ndarray, gaps: bool = False):
         """Contact pressure at the owned contact nodes (both sides) for a state array (local,
-        ghosts included): the law applied to that state's gaps. For the time-error norm."""
+        ghosts included): the law applied to that state's gaps (with them, if asked: a node
+        is closed where its gap is negative). For the time-error norm."""
         if not hasattr(self, "_work"):
             self._work = fem.Function(self.problem.W)
             self._work_mirror = fem.Function(self.problem.W)
         self._work.x.array[:] = state
         self.P.mult(self._work.vector, self._work_mirror.vector)
         wm, g0 = self._work_mirror.x.array, self.w_gap0.x.array
-        out = []
+        out, gap_all = [], []
         for local, normals, scalar in self.nodes:
             gap = np.sum((g0[local] + wm[local] - state[local]) * normals, axis=1)
             tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
             out.append(law.hertz_pressure_np(gap, tau, self.cfg.penalty))
-        return np.concatenate(out)
+            gap_all.append(gap)
+        pressures = np.concatenate(out)
+        return (pressures, np.concatenate(gap_all)) if gaps else pressures
 
     def nodal_gap_and_pressure(self):
         """(gap, pressure) at every contact node of each side, gathered on every rank."""

@@ -589,7 +589,8 @@ class ErrorNorm:
         structure's velocity and the fluid mesh too: an iterate must converge in all of
         them); infinite while a contact node still opens or closes
         (the contraction of an active-set change says nothing about the error left)."""
-        return self._norm(dx, x, x, False, self.newton_atol, self.newton_dofs,
+        # x - (-dx) is the iterate before: the contact pressures of both iterates compared
+        return self._norm(-dx, x, x, False, self.newton_atol, self.newton_dofs,
                           switches_count=True)[0]
 
     def __call__(self, e, y, y_ref, first):
@@ -605,12 +606,13 @@ class ErrorNorm:
                      float(y_ref[dofs] @ y_ref[dofs]), dofs.size]
         contact = self.problem.contact
         if contact is not None and not first:
-            p_new, p_low = contact.pressures_of(y), contact.pressures_of(y - e)
+            (p_new, g_new), (p_low, g_low) = (contact.pressures_of(y, gaps=True),
+                                              contact.pressures_of(y - e, gaps=True))
             names.append("contact_pressure")
             sums += [float((p_new - p_low) @ (p_new - p_low)), float(p_new @ p_new),
                      float(p_low @ p_low), p_new.size]
-            if switches_count and self.comm.allreduce(
-                    int(np.count_nonzero((p_new > 0) != (p_low > 0))), op=MPI.SUM):
+            if switches_count and self.comm.allreduce(      # a node closed or opened
+                    int(np.count_nonzero((g_new < 0) != (g_low < 0))), op=MPI.SUM):
                 return math.inf, "contact_pressure"
         totals = self.comm.allreduce(np.array(sums, dtype=float), op=MPI.SUM).reshape(-1, 4)
         count = np.maximum(totals[:, 3], 1.0)

@@ -216,6 +216,10 @@ def _published(case: str) -> dict[str, float]:
     return out
 
 
+# the seed's fixed BDF2 steps: from where the onset time is 5 % off (0.1 s) down to 1 ms
+SEED_BDF2_DTS = (0.2, 0.1, 0.0625, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
+
+
 def scenes(quick: bool = False) -> dict[str, Scene]:
     series = ("output.series=true", "output.fields=false")
     seed_base = ("output.interval=5", "output.tables=true", *series)
@@ -229,7 +233,7 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
         "seed": Scene(
             "seed", "seed_new_damped.yaml", seed_base, seed_qois,
             tuple([fixed("bdf1", dt) for dt in (0.01, 0.005, 0.002, 0.001)]
-                  + [fixed("bdf2", dt) for dt in (0.05, 0.02, 0.01, 0.005, 0.002, 0.001)]
+                  + [fixed("bdf2", dt) for dt in SEED_BDF2_DTS]
                   + [adaptive(r) for r in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)]),
             seed_ref, tuple(level(n, seed_adaptive) for n in range(4)),
             note="The paper's scene with Kelvin-Voigt damping in the leaflets "

@@ -300,6 +300,31 @@ def test_newtons_error_test_sees_every_free_dof(case):
     assert set(norm.newton_atol) >= set(norm.newton_dofs)   # each with its tolerance
 
 
+def test_newtons_error_test_waits_while_a_contact_node_closes():
+    """A correction that closes a contact node (its gap through zero) says nothing about
+    the error left: its norm is infinite; one that moves the node but leaves it open is
+    finite. (The first version compared pressures > 0, which the law's open branch always
+    is, except where exp underflows to 0: it fired there and never at a real closing.)"""
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["time.adaptive=true", "time.end=0.01",
+                                                  "output.interval=0.01"])
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    p, contact = sim.problem, sim.problem.contact
+    norm = ErrorNorm(p, cfg.time, lambda message: None)
+    rest = p.w.x.array.copy()
+    _, gaps = contact.pressures_of(rest, gaps=True)
+    local, normals, _ = contact.nodes[0]
+    i = len(local) // 2                                     # mid-side, not a clamped end
+    assert gaps[i] > 0                                      # open at rest
+    near = rest.copy()
+    near[local[i]] += 0.9 * gaps[i] * normals[i]            # 0.2 mm from the other side
+    for fraction, closes in ((1.01, True), (0.95, False)):
+        moved = rest.copy()
+        moved[local[i]] += fraction * gaps[i] * normals[i]
+        size = norm.correction(near - moved, moved)          # from near to moved
+        assert math.isinf(size) == closes, (fraction, size)
+        assert size > 1.0                                    # a real correction, not noise
+
+
 def test_the_rebuild_rule_counts_on_the_error_test_only_where_it_can_pass():
     """A kept matrix contracting at 0.5 needs 26 more iterations to the residual's 1e-8, but
     only about 2 to the error test after a correction of one tolerance; while a contact
