@@ -59,8 +59,8 @@ def test_an_adaptive_run_agrees_with_a_fine_fixed_run_within_its_tolerance():
 
 def test_newton_stopped_by_the_error_test_takes_fewer_iterations_for_the_same_accuracy():
     """An adaptive run stops Newton when the error left in the iterate is estimated within
-    a third of the step's tolerance (IDA's test), not at the residual's 1e-8: measured 169
-    against 361 iterations here, errors against the fine run 1.3e-3 against 2.9e-3."""
+    a third of the step's tolerance (IDA's test), not at the residual's 1e-8: measured 176
+    against 361 iterations here, errors against the fine run 1.2e-3 against 2.9e-3."""
     fine = run("time.scheme=bdf2", "time.dt=0.0001")
     adaptive = ("time.adaptive=true", "time.rtol=1e-3", "time.dt=0.0005")
     by_error = run(*adaptive)
