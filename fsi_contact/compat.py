@@ -103,7 +103,7 @@ def cell_diameters(msh, cells: np.ndarray) -> np.ndarray:
 def interpolator(g):
     """A setter g <- f(x) for a callable f, with the interpolation points computed once.
     On 0.5.2, g.interpolate(f) first offers f to the C++ overloads, whose TypeError message
-    prints the cell array: 1.5 ms per call, 8 % of an adaptive step of the paper's scene."""
+    prints the cell array: 1.5 ms per call, 0.6 s of a 9 s adaptive run of the paper's scene."""
     V = g.function_space
     msh = V.mesh
     imap = msh.topology.index_map(msh.topology.dim)
