@@ -232,8 +232,8 @@ class Solver:
         "frozen_mesh: the flow's rows are differentiated on a fixed fluid mesh (no shape "
         "derivatives), so the linear solve splits into the flow-structure block and the "
         "mesh block, each its own LU: cheaper factorisations and solves for a few more "
-        "Newton iterations; the residual test is the same, so is the answer "
-        "(docs/time-stepping.md)"))
+        "Newton iterations; the same stopping tests, so the same answer (in adaptive runs "
+        "to a third of the step's error tolerance; docs/time-stepping.md)"))
     max_retries: int = spec(6, ge=0, le=30, doc="halvings of dt after a failed Newton solve")
     newton_test: Literal["residual", "error"] = spec("error", doc=(
         "adaptive runs: error = also stop when the Newton correction, in the time-error "
