@@ -511,13 +511,11 @@ class Problem:
         out = {}
         for name in self.names:
             dofs = np.asarray(self.collapsed[name][1])
-            if every_dof:
-                pass
-            elif name == "d":
+            if name == "d" and not every_dof:
                 if not self.physics.structure:
                     continue
                 dofs = self._structure_dofs("d")
-            elif name == "v":
+            elif name == "v" and not every_dof:
                 if not self.physics.fluid:
                     continue
                 dofs = np.setdiff1d(dofs, self._structure_dofs("v"))
