@@ -295,17 +295,16 @@ class ContactCoupling:
         if not hasattr(self, "_work"):
             self._work = fem.Function(self.problem.W)
             self._work_mirror = fem.Function(self.problem.W)
+            # both sides at once (this runs at every Newton iteration of an adaptive run)
+            self._all = [np.concatenate(part) for part in zip(*self.nodes, strict=True)]
         self._work.x.array[:] = state
         self.P.mult(self._work.vector, self._work_mirror.vector)
         wm, g0 = self._work_mirror.x.array, self.w_gap0.x.array
-        out, gap_all = [], []
-        for local, normals, scalar in self.nodes:
-            gap = np.sum((g0[local] + wm[local] - state[local]) * normals, axis=1)
-            tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
-            out.append(law.hertz_pressure_np(gap, tau, self.cfg.penalty))
-            gap_all.append(gap)
-        pressures = np.concatenate(out)
-        return (pressures, np.concatenate(gap_all)) if gaps else pressures
+        local, normals, scalar = self._all
+        gap = np.einsum("ij,ij->i", g0[local] + wm[local] - state[local], normals)
+        tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
+        pressures = law.hertz_pressure_np(gap, tau, self.cfg.penalty)
+        return (pressures, gap) if gaps else pressures
 
     def nodal_gap_and_pressure(self):
         """(gap, pressure) at every contact node of each side, gathered on every rank."""

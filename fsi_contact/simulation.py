@@ -602,8 +602,9 @@ class ErrorNorm:
             if name == "pressure" and (first or atol[name] is None):
                 continue        # algebraic (first: its start value is not a state)
             names.append(name)
-            sums += [float(e[dofs] @ e[dofs]), float(y[dofs] @ y[dofs]),
-                     float(y_ref[dofs] @ y_ref[dofs]), dofs.size]
+            e_f, y_f = e[dofs], y[dofs]
+            y_ref_f = y_f if y_ref is y else y_ref[dofs]
+            sums += [e_f @ e_f, y_f @ y_f, y_ref_f @ y_ref_f, dofs.size]
         contact = self.problem.contact
         if contact is not None and not first:
             (p_new, g_new), (p_low, g_low) = (contact.pressures_of(y, gaps=True),
@@ -614,7 +615,10 @@ class ErrorNorm:
             if switches_count and self.comm.allreduce(      # a node closed or opened
                     int(np.count_nonzero((g_new < 0) != (g_low < 0))), op=MPI.SUM):
                 return math.inf, "contact_pressure"
-        totals = self.comm.allreduce(np.array(sums, dtype=float), op=MPI.SUM).reshape(-1, 4)
+        sums = np.array(sums, dtype=float)
+        totals = np.empty_like(sums)            # buffer reduction: no pickling (30 us a call)
+        self.comm.Allreduce(sums, totals, op=MPI.SUM)
+        totals = totals.reshape(-1, 4)
         count = np.maximum(totals[:, 3], 1.0)
         rms_e = np.sqrt(totals[:, 0] / count)
         rms_y = np.sqrt(np.maximum(totals[:, 1], totals[:, 2]) / count)

@@ -19,8 +19,8 @@ def hertz_pressure(g, tau, C):
 
 
 def hertz_pressure_np(g, tau, C):
+    """tau: a number or an array shaped like g (broadcast by numpy's own rules)."""
     g = np.asarray(g, dtype=float)
-    tau = np.broadcast_to(np.asarray(tau, dtype=float), g.shape)
     open_side = tau * np.exp(-C * np.maximum(g, 0.0) / tau)
     return np.where(g < 0, tau - C * g, open_side)
 
