@@ -255,25 +255,41 @@ class NewtonSolver:
 
     def _rebuild_pays(self, norm, previous, target, left, corrections=()) -> bool:
         """Whether a fresh Jacobian and factorisation are worth their cost now: the
-        iterations the kept matrix would still need at its observed contraction, against
-        a rebuild, which costs REBUILD_COST iterations (residual + back-substitution;
-        measured 10-20 at 2.5k and at 44k unknowns alike). A fixed ratio, not timings, so
-        that a run takes the same iterates every time (and a restart can repeat them)."""
+        iterations the kept matrix would still need at its observed contraction, to
+        whichever test passes first, against a rebuild, which costs REBUILD_COST
+        iterations (residual + back-substitution; measured 10-20 at 2.5k and at 44k
+        unknowns alike). A fixed ratio, not timings, so that a run takes the same iterates
+        every time (and a restart can repeat them).
+
+        With Newton's error test (`corrections`, their norms since the matrix was built)
+        the corrections' own contraction counts, as in IDA: after a kept matrix's first
+        correction the coupled residual often grows while the iterate converges (the
+        damped paper's scene's first 0.4 s: residual ratios 1.0-3.3, then a second
+        correction of a fifth of the first), so after one correction the matrix is kept
+        for a second, whose ratio to the first then decides (one iteration risked against
+        a rebuild). While a contact node still switches the correction's norm is inf and
+        the residual alone counts."""
         if previous is None:
             return False
-        rate = norm / previous
-        if not rate < SLOW_RATE:
-            if rate >= 1.0:
-                return True                     # not contracting at all
-            needed = math.log(target / norm) / math.log(rate)
-            left_over = rate / (1.0 - rate) * corrections[-1] if corrections else math.inf
-            if left_over < math.inf:            # the error test may pass sooner (not while
-                needed = min(needed, max(       # a contact node still switches: inf)
-                    math.log(NEWTON_EPS / max(left_over, 1e-300)) / math.log(rate), 0.0))
-            if needed > left:
-                return True
-            return needed > REBUILD_COST
-        return False
+        rate = norm / previous                  # the residual's contraction
+        if rate < SLOW_RATE:
+            return False
+        needed = []                             # iterations to each test that can pass
+        if rate < 1.0:
+            needed.append(math.log(target / norm) / math.log(rate))
+        if corrections and all(math.isfinite(c) for c in corrections):
+            if len(corrections) == 1 or corrections[-2] <= 0.0:
+                return False                    # one more correction tells its contraction
+            c_rate = corrections[-1] / corrections[-2]      # the latest: what comes next
+            if c_rate < SLOW_RATE:
+                return False
+            if c_rate < 1.0:
+                left_over = c_rate / (1.0 - c_rate) * corrections[-1]
+                needed.append(max(math.log(NEWTON_EPS / max(left_over, 1e-300))
+                                  / math.log(c_rate), 0.0))
+        if not needed:
+            return True                         # not contracting at all
+        return min(needed) > left or min(needed) > REBUILD_COST
 
     def _stale(self) -> bool:
         """Whether the kept matrix is unfit for this solve before trying it."""

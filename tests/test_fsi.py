@@ -337,6 +337,22 @@ def test_the_rebuild_rule_counts_on_the_error_test_only_where_it_can_pass():
     assert keep(None, 0.5, 1.0, 1e-8, 20, []) is True                 # no correction yet
 
 
+def test_the_rebuild_rule_reads_the_corrections_not_a_growing_residual():
+    """Under Newton's error test a kept matrix's first correction may leave a larger
+    residual while the iterate converges (the damped paper's scene's start: residual ratios
+    1.0-3.3, next correction a fifth of the first); 40 of its first 0.4 s's 217 steps were
+    rebuilt for that. The matrix is kept for a second correction, and then the
+    corrections' latest ratio decides: slow (1.4 after 1.5) or growing is rebuilt."""
+    keep = NewtonSolver._rebuild_pays
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5]) is False            # wait for the second
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 0.3]) is False       # it contracts by 5
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 2.0]) is True        # it does not
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 1.4]) is True        # 55 more to go
+    # the latest ratio, not the mean since the build: 1.8, 0.4 then 0.93 per iteration
+    assert keep(None, 0.93, 1.0, 1e-10, 20, [1.8, 0.4, 0.37]) is True
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [math.inf]) is True        # switching: residual
+
+
 def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
     """A P2 displacement folds a cell near an edge while det F at its midpoint looks fine
     (FSI3 at the flag's tip: 0.43 at the midpoint, -0.11 near a corner, then NaN residuals).
