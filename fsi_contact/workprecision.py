@@ -218,6 +218,7 @@ def _published(case: str) -> dict[str, float]:
 
 # the seed's fixed BDF2 steps: from where the onset time is 5 % off (0.1 s) down to 1 ms
 SEED_BDF2_DTS = (0.2, 0.1, 0.0625, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
+FSI1_BDF2_DTS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)     # 0.1 s still reaches 1 %
 
 
 def scenes(quick: bool = False) -> dict[str, Scene]:
@@ -253,7 +254,7 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
         "fsi1": Scene(
             "fsi1", "turek_hron_fsi1_transient.yaml", fsi1_base, end_qois(fsi1_names),
             tuple([fixed("bdf1", dt) for dt in (0.02, 0.01, 0.005)]
-                  + [fixed("bdf2", dt) for dt in (0.05, 0.02, 0.01, 0.005)]
+                  + [fixed("bdf2", dt) for dt in FSI1_BDF2_DTS]
                   + [adaptive(r) for r in (1e-2, 1e-3, 1e-4)]),
             adaptive(1e-6, "reference"),
             tuple(steady_level(n, "turek_hron_fsi1.yaml") for n in range(3)),
