@@ -327,13 +327,13 @@ def test_newtons_error_test_waits_while_a_contact_node_closes():
 
 def test_the_rebuild_rule_counts_on_the_error_test_only_where_it_can_pass():
     """A kept matrix contracting at 0.5 needs 26 more iterations to the residual's 1e-8, but
-    only about 2 to the error test after a correction of one tolerance; while a contact
+    only about 2 to the error test after corrections of two and one tolerance; while a contact
     node still switches the correction's norm is inf and only the residual counts (that
     case crashed two work-precision runs with a math domain error)."""
     keep = NewtonSolver._rebuild_pays
     assert keep(None, 0.5, 1.0, 1e-8, 20, [math.inf]) is True         # 25.6 > 20 left
     assert keep(None, 0.5, 1.0, 1e-2, 20, [math.inf]) is False        # 5.6: keep it
-    assert keep(None, 0.5, 1.0, 1e-8, 20, [1.0]) is False             # 1.6 to the error test
+    assert keep(None, 0.5, 1.0, 1e-8, 20, [2.0, 1.0]) is False        # 1.6 to the error test
     assert keep(None, 0.5, 1.0, 1e-8, 20, []) is True                 # no correction yet
 
 
