@@ -240,7 +240,8 @@ class Solver:
         "norm, is estimated within a third of the step's error tolerance (IDA's test); "
         "residual = the residual test alone (fixed-step runs always use it)"))
     linear_solver: Literal["auto", "mumps", "umfpack"] = spec(
-        "auto", doc="sparse LU: auto = UMFPACK on one process (faster solves), MUMPS on more")
+        "auto", doc="sparse LU: auto = UMFPACK on one process up to 50,000 unknowns "
+                    "(faster solves), MUMPS on more processes or unknowns")
     petsc_options: dict[str, PetscValue] = field(default_factory=dict)
 
 

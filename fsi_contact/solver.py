@@ -136,13 +136,18 @@ class SolveInfo:
         self.fallback |= other.fallback
 
 
-def linear_solver(settings, comm) -> str:
-    """The sparse direct solver: `auto` takes UMFPACK on one process (its triangular solves
-    are 2.5-6x faster than MUMPS's at 2.5k-44k unknowns, and a kept factorisation is
-    mostly used for solves) and MUMPS in parallel."""
+UMFPACK_MAX_UNKNOWNS = 50_000    # `auto` takes MUMPS above (docs/time-stepping.md, "The LU")
+
+
+def linear_solver(settings, comm, unknowns: int) -> str:
+    """The sparse direct solver: `auto` takes UMFPACK on one process up to
+    UMFPACK_MAX_UNKNOWNS, which covers every shipped scene at level 0 (there the two are
+    within 10-25 %: UMFPACK's back-substitutions 2x faster at 2.5k unknowns, MUMPS 1.2x
+    faster over a run at 44k), and MUMPS in parallel or above (1.4x faster at 126k, 3.8x
+    on the steady FSI1 at 171k; UMFPACK's factorisation failed at 673k)."""
     if settings.linear_solver != "auto":
         return settings.linear_solver
-    return "umfpack" if comm.size == 1 else "mumps"
+    return "umfpack" if comm.size == 1 and unknowns <= UMFPACK_MAX_UNKNOWNS else "mumps"
 
 
 class NewtonSolver:
@@ -157,7 +162,7 @@ class NewtonSolver:
             "snes_rtol": settings.rtol, "snes_atol": settings.atol, "snes_stol": 0.0,
             "snes_max_it": settings.max_iterations, "snes_divergence_tolerance": -1,
             "ksp_type": "preonly", "pc_type": "lu",
-            "pc_factor_mat_solver_type": linear_solver(settings, comm),
+            "pc_factor_mat_solver_type": linear_solver(settings, comm, problem.A.getSize()[0]),
             # MUMPS: re-try with more workspace rather than fail on fill-in growth
             "mat_mumps_icntl_14": 200, "mat_mumps_icntl_24": 1,
         }

@@ -20,7 +20,7 @@ from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
 from fsi_contact.simulation import ErrorNorm, MeshFolds, Simulation, SimulationStopped
-from fsi_contact.solver import NewtonSolver
+from fsi_contact.solver import NewtonSolver, linear_solver
 from fsi_contact.tags import CELL_TAGS, FACET_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
 
@@ -351,6 +351,18 @@ def test_the_rebuild_rule_reads_the_corrections_not_a_growing_residual():
     # the latest ratio, not the mean since the build: 1.8, 0.4 then 0.93 per iteration
     assert keep(None, 0.93, 1.0, 1e-10, 20, [1.8, 0.4, 0.37]) is True
     assert keep(None, 1.7, 1.0, 1e-10, 20, [math.inf]) is True        # switching: residual
+
+
+def test_the_automatic_lu_leaves_umfpack_where_it_fails():
+    """`linear_solver: auto` takes UMFPACK on one process for its faster solves, but its
+    numeric factorisation failed on the steady FSI1 at level 2 (673,022 unknowns, "[0]
+    umfpack_UMF_numeric failed") where MUMPS solves it; in parallel it is always MUMPS; an
+    explicit choice is kept."""
+    auto, umfpack = SimpleNamespace(linear_solver="auto"), SimpleNamespace(linear_solver="umfpack")
+    assert linear_solver(auto, MPI.COMM_SELF, 44_100) == "umfpack"
+    assert linear_solver(auto, MPI.COMM_SELF, 673_022) == "mumps"
+    assert linear_solver(auto, SimpleNamespace(size=2), 44_100) == "mumps"
+    assert linear_solver(umfpack, MPI.COMM_SELF, 673_022) == "umfpack"
 
 
 def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
