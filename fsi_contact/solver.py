@@ -391,7 +391,8 @@ class NewtonSolver:
     def _correction_small(self, dx, x, corrections: list[float]) -> bool:
         """IDA's convergence test (Brenan, Campbell & Petzold 1995, 5.2.2): the error left
         in the iterate is about rate / (1 - rate) times the last correction, the rate
-        measured on the corrections of this solve since the matrix was built; it passes
+        measured on the corrections of this solve since the matrix was built (and since
+        the last infinite one, where a contact node switched); it passes
         when that is within NEWTON_EPS of the time-error tolerance, so the Newton error is
         a third of the error a step is allowed. Unlike IDA, a rate kept from earlier solves
         is not trusted for a first correction: on the damped paper's scene that accepted
@@ -401,9 +402,16 @@ class NewtonSolver:
         with dx.localForm() as d, x.localForm() as y:
             size = self.correction_norm(d.array_r, y.array_r)
         corrections.append(size)
-        if len(corrections) == 1:
+        # counted from the last infinite one (a contact node switched there): a rate
+        # measured across it would be 0 and pass any correction that follows
+        finite = next((k for k in range(len(corrections) - 1, -1, -1)
+                       if not math.isfinite(corrections[k])), -1)
+        tail = corrections[finite + 1:]
+        if not tail:
+            return False
+        if len(tail) == 1:
             return size <= 1e-4 * NEWTON_EPS
-        rate = (size / corrections[0]) ** (1.0 / (len(corrections) - 1))
+        rate = (size / tail[0]) ** (1.0 / (len(tail) - 1))
         return rate < 1.0 and rate / (1.0 - rate) * size <= NEWTON_EPS
 
     @staticmethod

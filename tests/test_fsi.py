@@ -265,7 +265,8 @@ def test_newton_at_its_round_off_floor_just_above_the_tolerance_has_converged(tm
     ([1e-5, 1e-6], 1),                  # a first correction far below the tolerance
     ([0.01, 0.001], 2),                 # ... not merely below it: no rate is known yet
     ([1.0, 1.2, 1.5, 2.0], None),       # not contracting: never small
-], ids=["rate_0.5", "rate_0.1", "tiny_first", "small_first", "diverging"])
+    ([math.inf, 0.5, 0.05], 3),         # a contact node switched: the rate starts after it
+], ids=["rate_0.5", "rate_0.1", "tiny_first", "small_first", "diverging", "after_switch"])
 def test_newton_error_test_stops_when_the_error_left_is_a_third_of_the_tolerance(
         corrections, stops_after):
     """The error left after a correction of size s at contraction rate r is about
@@ -347,9 +348,10 @@ def test_the_rebuild_rule_reads_the_corrections_not_a_growing_residual():
     assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5]) is False            # wait for the second
     assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 0.3]) is False       # it contracts by 5
     assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 2.0]) is True        # it does not
-    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 1.4]) is True        # 55 more to go
-    # the latest ratio, not the mean since the build: 1.8, 0.4 then 0.93 per iteration
-    assert keep(None, 0.93, 1.0, 1e-10, 20, [1.8, 0.4, 0.37]) is True
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [1.5, 1.4]) is True        # 59 more to go
+    # the latest ratio, not the mean since the build (0.59: 0.9 more to the error test,
+    # which has not passed yet): 1.8, 0.81, 0.4 then 0.93 per iteration, 34 more
+    assert keep(None, 0.93, 1.0, 1e-10, 20, [1.8, 0.81, 0.4, 0.37]) is True
     assert keep(None, 1.7, 1.0, 1e-10, 20, [math.inf]) is True        # switching: residual
 
 
