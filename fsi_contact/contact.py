@@ -279,14 +279,16 @@ class ContactCoupling:
         pressure_field.x.scatter_forward()
         gap_field.x.scatter_forward()
 
+    def _gap_and_pressure(self, w, wm, local, normals, scalar):
+        """The normal gap and the law's pressure at contact nodes (state dofs `local`,
+        normals, scalar-field dofs) for a state w and its mirror wm (local arrays)."""
+        gap = np.einsum("ij,ij->i", self.w_gap0.x.array[local] + wm[local] - w[local], normals)
+        tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
+        return gap, law.hertz_pressure_np(gap, tau, self.cfg.penalty)
+
     def _local_gap_pressure(self):
-        w, wm, g0 = self.problem.w.x.array, self.w_mirror.x.array, self.w_gap0.x.array
-        out = []
-        for local, normals, scalar in self.nodes:
-            gap = np.sum((g0[local] + wm[local] - w[local]) * normals, axis=1)
-            tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
-            out.append((gap, law.hertz_pressure_np(gap, tau, self.cfg.penalty)))
-        return out
+        w, wm = self.problem.w.x.array, self.w_mirror.x.array
+        return [self._gap_and_pressure(w, wm, *side) for side in self.nodes]
 
     def pressures_of(self, state: np.ndarray, gaps: bool = False):
         """Contact pressure at the owned contact nodes (both sides) for a state array (local,
@@ -299,11 +301,7 @@ class ContactCoupling:
             self._all = [np.concatenate(part) for part in zip(*self.nodes, strict=True)]
         self._work.x.array[:] = state
         self.P.mult(self._work.vector, self._work_mirror.vector)
-        wm, g0 = self._work_mirror.x.array, self.w_gap0.x.array
-        local, normals, scalar = self._all
-        gap = np.einsum("ij,ij->i", g0[local] + wm[local] - state[local], normals)
-        tau = self.tau.x.array[scalar] if self.tau_is_field else float(self.tau.value)
-        pressures = law.hertz_pressure_np(gap, tau, self.cfg.penalty)
+        gap, pressures = self._gap_and_pressure(state, self._work_mirror.x.array, *self._all)
         return (pressures, gap) if gaps else pressures
 
     def nodal_gap_and_pressure(self):
