@@ -150,6 +150,15 @@ def linear_solver(settings, comm, unknowns: int) -> str:
     return "umfpack" if comm.size == 1 and unknowns <= UMFPACK_MAX_UNKNOWNS else "mumps"
 
 
+def since_last_switch(corrections: list[float]) -> list[float]:
+    """Newton's corrections after the last infinite one: a contact node opened or closed
+    there, and no contraction is measured across it."""
+    for k in range(len(corrections) - 1, -1, -1):
+        if not math.isfinite(corrections[k]):
+            return corrections[k + 1:]
+    return corrections
+
+
 class NewtonSolver:
     def __init__(self, problem, settings):
         self.problem = problem
@@ -272,8 +281,8 @@ class NewtonSolver:
         damped paper's scene's first 0.4 s: residual ratios 1.0-3.3, then a second
         correction of a fifth of the first), so after one correction the matrix is kept
         for a second, whose ratio to the first then decides (one iteration risked against
-        a rebuild). While a contact node still switches the correction's norm is inf and
-        the residual alone counts."""
+        a rebuild). Corrections are counted from the last infinite one (a contact node
+        switched); right after it the residual alone counts."""
         if previous is None:
             return False
         rate = norm / previous                  # the residual's contraction
@@ -282,14 +291,15 @@ class NewtonSolver:
         needed = []                             # iterations to each test that can pass
         if rate < 1.0:
             needed.append(math.log(target / norm) / math.log(rate))
-        if corrections and all(math.isfinite(c) for c in corrections):
-            if len(corrections) == 1 or corrections[-2] <= 0.0:
+        tail = since_last_switch(list(corrections))
+        if tail:
+            if len(tail) == 1 or tail[-2] <= 0.0:
                 return False                    # one more correction tells its contraction
-            c_rate = corrections[-1] / corrections[-2]      # the latest: what comes next
+            c_rate = tail[-1] / tail[-2]        # the latest: what comes next
             if c_rate < SLOW_RATE:
                 return False
             if c_rate < 1.0:
-                left_over = c_rate / (1.0 - c_rate) * corrections[-1]
+                left_over = c_rate / (1.0 - c_rate) * tail[-1]
                 needed.append(max(math.log(NEWTON_EPS / max(left_over, 1e-300))
                                   / math.log(c_rate), 0.0))
         if not needed:
@@ -402,11 +412,8 @@ class NewtonSolver:
         with dx.localForm() as d, x.localForm() as y:
             size = self.correction_norm(d.array_r, y.array_r)
         corrections.append(size)
-        # counted from the last infinite one (a contact node switched there): a rate
-        # measured across it would be 0 and pass any correction that follows
-        finite = next((k for k in range(len(corrections) - 1, -1, -1)
-                       if not math.isfinite(corrections[k])), -1)
-        tail = corrections[finite + 1:]
+        # a rate measured across a switch (inf) would be 0 and pass any correction after it
+        tail = since_last_switch(corrections)
         if not tail:
             return False
         if len(tail) == 1:

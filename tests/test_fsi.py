@@ -353,6 +353,7 @@ def test_the_rebuild_rule_reads_the_corrections_not_a_growing_residual():
     # which has not passed yet): 1.8, 0.81, 0.4 then 0.93 per iteration, 34 more
     assert keep(None, 0.93, 1.0, 1e-10, 20, [1.8, 0.81, 0.4, 0.37]) is True
     assert keep(None, 1.7, 1.0, 1e-10, 20, [math.inf]) is True        # switching: residual
+    assert keep(None, 1.7, 1.0, 1e-10, 20, [math.inf, 1.5]) is False  # counted after it
 
 
 def test_the_automatic_lu_leaves_umfpack_where_it_fails():
