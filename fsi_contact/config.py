@@ -198,6 +198,9 @@ class MeshMotion:
     kind: Literal["harmonic", "winslow"] = "harmonic"
     stiffening: float = spec(1.0, ge=0.0, le=4.0,
                              doc="k = (V_mean / V_cell)^stiffening: small cells stiffer")
+    fallback: Literal["winslow", "none"] = spec("winslow", doc=(
+        "when the harmonic mesh folds and shorter steps do not avoid it: go on with "
+        "Winslow's mesh motion (winslow) or stop (none)"))
 
 
 @dataclass(frozen=True)
@@ -363,6 +366,11 @@ def load(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] 
         return _build_config(data)
     except ConfigError as e:
         raise type(e)(f"{source}: {e}") from None
+
+
+def with_value(cfg: Config, key: str, value: Any) -> Config:
+    """cfg with one key changed (as `--set key=value` on the config it prints)."""
+    return load(raw=yaml.safe_load(cfg.to_yaml()), overrides=[f"{key}={value}"])
 
 
 def from_dict(data: dict[str, Any]) -> Config:

@@ -190,13 +190,29 @@ class Problem:
             self.J_main = ufl.derivative(self._frozen_flow(s_mom, s_cont) + F, self.w)
 
         self.F_mesh = self.J_mesh = None
+        self.mesh_motion_kind = None
         if ph.mesh_motion:
-            mm = cfg.numerics.mesh_motion
-            volume, mean = self._cell_volumes("fluid")
-            k = mesh_motion.stiffness(volume, mean, mm.stiffening)
-            law = {"harmonic": mesh_motion.harmonic, "winslow": mesh_motion.winslow}[mm.kind]
-            self.F_mesh = s_mesh * law(d, phi, k, self.cells("fluid"))
-            self.J_mesh = ufl.derivative(self.F_mesh, self.w)
+            self._mesh_scale = s_mesh
+            self._mesh_motion_forms(cfg.numerics.mesh_motion.kind)
+
+    def _mesh_motion_forms(self, kind: str) -> None:
+        mm = self.cfg.numerics.mesh_motion
+        volume, mean = self._cell_volumes("fluid")
+        k = mesh_motion.stiffness(volume, mean, mm.stiffening)
+        law = {"harmonic": mesh_motion.harmonic, "winslow": mesh_motion.winslow}[kind]
+        d = self.field("d")
+        phi = ufl.TestFunctions(self.W)[self.index["d"]]
+        self.F_mesh = self._mesh_scale * law(d, phi, k, self.cells("fluid"))
+        self.J_mesh = ufl.derivative(self.F_mesh, self.w)
+        self.mesh_motion_kind = kind
+
+    def switch_mesh_motion(self, kind: str) -> None:
+        """Go on with another mesh-motion law (the fallback when the harmonic mesh folds).
+        Same dofs and cells, so the same sparsity: the Jacobian's pattern stays valid."""
+        t0 = time.perf_counter()
+        self._mesh_motion_forms(kind)
+        self.L_mesh, self.a_mesh = fem.form(self.F_mesh), fem.form(self.J_mesh)
+        self.timers.jit += time.perf_counter() - t0
 
     def _flow(self, d, w_mesh):
         """The fluid's momentum, its stabilisation (None without) and continuity on the

@@ -130,7 +130,9 @@ class RunControl:
         sim.energy.previous = rec.extra.get("energy")
         sim.t, sim.steps, sim.newton, sim.rejected = rec.t, rec.steps, rec.newton, rec.rejected
         self.previous_wall = rec.wall
-        self.restarts = self._summary().get("restarts", 0) + 1
+        earlier = self._summary()
+        self.restarts = earlier.get("restarts", 0) + 1
+        sim.mesh_motion_switched = earlier.get("mesh_motion_switched_s")
         if self.interval:
             self.next_t = (math.floor(rec.t / self.interval + 1e-9) + 1) * self.interval
         ranks = "" if rec.ranks == self.comm.size else (
@@ -178,6 +180,8 @@ class RunControl:
                 "t_end_s": sim.cfg.time.end, "newton_iterations": sim.newton,
                 "rejected": sim.rejected, "restarts": self.restarts,
                 "ranks": self.comm.size, "seconds_wall_total": self.wall(), **(extra or {})}
+        if sim.mesh_motion_switched is not None:     # the fallback to Winslow's motion
+            data["mesh_motion_switched_s"] = sim.mesh_motion_switched
         try:
             atomic.write_text(sim.outdir / "summary.json",
                               json.dumps(data, indent=1, default=float) + "\n")

@@ -13,6 +13,7 @@ import ufl
 from dolfinx import fem
 from mpi4py import MPI
 
+from . import config
 from .errors import FsiContactError
 from .io import atomic
 from .io.outputs import (
@@ -109,6 +110,7 @@ class Simulation:
         self.energy_row: dict[str, float] = {}
         self.last_jacobian = math.nan
         self._first_fold = None                    # (t, dt) of the first step that folded
+        self.mesh_motion_switched = None           # t of the fallback to Winslow's motion
         self._warned_penetration = False
         self.stepper = None                        # the time stepper or the steady sweep
         self.solver_table = self._table("solver.csv", cols) if outdir else None
@@ -237,8 +239,9 @@ class Simulation:
                 raise
             except (SolverDiverged, StepFailure) as e:
                 raise SimulationStopped(control.stopped("stopped", (
-                    f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}; outputs up to "
-                    "then are kept"), last_good=True)) from None
+                    f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}"
+                    f"{self._since_switch()}; outputs up to then are kept"), last_good=True)) \
+                    from None
             except WriteStopped as e:
                 raise WriteStopped(control.stopped("stopped", str(e), checkpoint_it=False)) \
                     from None
@@ -325,8 +328,8 @@ class Simulation:
                 self.rejected += 1
                 kind = "newton" if isinstance(e, SolverDiverged) else "mesh"
                 self._record(trial, None, None, f"{kind}: {e}", time.perf_counter() - t0)
-                if isinstance(e, MeshFolds):
-                    self._fold_stuck(trial, e)
+                if isinstance(e, MeshFolds) and self._fold_stuck(trial, e):
+                    continue                   # the mesh motion switched: the step again
                 stepper.solve_failed(trial, str(e))
                 self.log(f"t = {trial.t:.6g} s: {e}; retrying with dt {stepper.h:.3g} s")
                 continue
@@ -447,7 +450,8 @@ class Simulation:
                 f"x = {where[0]:.4g}, y = {where[1]:.4g} m (reference position; min det F = "
                 f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try a larger "
                 f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
-                "numerics.mesh_motion.kind: winslow, or a finer mesh there")
+                + ("" if mm.kind == "winslow" else "numerics.mesh_motion.kind: winslow, ")
+                + "or a finer mesh there")
 
     PENETRATION_WARNING = 0.1   # of the widest rest gap: the penalty is too soft
 
@@ -468,21 +472,47 @@ class Simulation:
 
     FOLD_CUTS = 10        # a fold still there after steps 2^10 times shorter: not the step's
 
-    def _fold_stuck(self, trial, e: MeshFolds) -> None:
-        """Stop when shorter steps do not take a fold away: the state is folding the mesh,
-        the step is not overshooting (otherwise fixed steps are halved after each success
-        again and again, ever closer to the fold, until Newton gives up at dt ~ 1e-11 s
-        and the run stops blaming Newton)."""
+    def _fold_stuck(self, trial, e: MeshFolds) -> bool:
+        """When shorter steps do not take a fold away (the state is folding the mesh, the
+        step is not overshooting): go on with the fallback mesh motion (True), or stop
+        (otherwise fixed steps are halved after each success again and again, ever closer
+        to the fold, until Newton gives up at dt ~ 1e-11 s and the run stops blaming
+        Newton). False: cut the step as after any failure."""
         start = trial.t - trial.h
         first = self._first_fold
         if first is None or start > first[0] + first[1]:       # a full step on since then
             self._first_fold = (start, trial.h)
-            return
-        if trial.h < first[1] / 2**self.FOLD_CUTS:
-            raise SimulationStopped(
-                f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}; steps cut from "
-                f"{first[1]:.3g} s to {trial.h:.3g} s do not avoid it (the mesh folds "
-                "here whatever the step); outputs up to then are kept")
+            return False
+        if trial.h >= first[1] / 2**self.FOLD_CUTS:
+            return False
+        mm = self.cfg.numerics.mesh_motion
+        if mm.kind == "harmonic" and mm.fallback == "winslow":
+            self._switch_to_winslow(first[1], e)
+            return True
+        raise SimulationStopped(
+            f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}; steps cut from "
+            f"{first[1]:.3g} s to {trial.h:.3g} s do not avoid it (the mesh folds "
+            f"here whatever the step){self._since_switch()}; outputs up to then are kept")
+
+    def _since_switch(self) -> str:
+        return "" if self.mesh_motion_switched is None else \
+            f" (with Winslow's mesh motion since t = {self.mesh_motion_switched:.6g} s)"
+
+    def _switch_to_winslow(self, h: float, e: MeshFolds) -> None:
+        """The harmonic extension cannot follow the structure any further: Winslow's mesh
+        motion (which resists inverting cells) from here on, retrying the step that folded.
+        Its mesh at the same boundary differs inside the fluid: in that step the ALE
+        convection carries the velocity onto the moved nodes (a first-order remap), so it
+        is a BDF1 step from the current state alone, and the history restarts after it."""
+        self.log(f"t = {self.t:.6g} s: {e}; shorter steps do not avoid it: the mesh motion "
+                 "goes on as Winslow's from here (numerics.mesh_motion.fallback)")
+        self.problem.switch_mesh_motion("winslow")
+        self.cfg = config.with_value(self.cfg, "numerics.mesh_motion.kind", "winslow")
+        self.control.config_yaml = self.cfg.to_yaml()    # a resumed run goes on with it
+        self.mesh_motion_switched = self.t
+        self.solver.fresh_next = True
+        self.stepper.restart(h)
+        self._first_fold = None
 
     def _write_series(self) -> None:
         row = {"t_s": self.t, **self.current_quantities()}

@@ -201,6 +201,7 @@ class Stepper:
         self.previous_error: float | None = None       # PI memory
         self.no_growth = False                         # after a rejection, no increase next
         self.projecting = settings.adaptive            # the first step makes y0 consistent
+        self.remapping = False                         # ... or moves the mesh (restart())
         self.algebraic = algebraic                     # entries with no time derivative
 
     @property
@@ -228,7 +229,7 @@ class Stepper:
     def trial(self) -> Trial:
         k = self._order_now()
         h = self._landed(self.h)
-        if self.projecting:
+        if self.projecting and not self.remapping:
             h = min(h, PROJECTION_STEP * max(1.0, self.targets[-1] if self.targets.size
                                              else 1.0))
         t_new = self.t + h
@@ -246,8 +247,8 @@ class Stepper:
         if self.projecting:
             # the initial state need not be consistent (an inflow or a load switched on at
             # t = 0 on fluid at rest): a tiny first BDF1 step projects it, then the
-            # history restarts from there
-            self.projecting = False
+            # history restarts from there (after a remapping step too: see restart())
+            self.projecting = self.remapping = False
             start = np.array(y, dtype=float, copy=True)
             if self.algebraic is not None:
                 # their projected values carry the start's impulse (an inflow switched on
@@ -377,6 +378,20 @@ class Stepper:
         self.previous_error = None
         self.no_growth = True
 
+    def restart(self, h: float) -> None:
+        """The equations changed under the state (the mesh motion's fallback): one BDF1 step
+        h from the newest state alone, accepted without an error test (what changes in it
+        is the new equations' doing, whatever h: a tiny step, as at t = 0, sets the mass
+        terms ~1/h against Newton's round-off floor), then the history restarts from its
+        result, and the adaptive controller from no memory."""
+        self.history = History(self.t, self.history.states[0])
+        self.projecting = self.remapping = True
+        self.h = min(h, self.s.dt_max)
+        self.order = 1 if self.s.adaptive else self.s.order
+        self.failures = 0
+        self.previous_error = None
+        self.no_growth = False
+
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict:
         """Everything the stepper needs to go on exactly as it would have (plain numbers and
@@ -389,7 +404,8 @@ class Stepper:
                 "steps_at_order": int(self.steps_at_order), "failures": int(self.failures),
                 "previous_error": math.nan if self.previous_error is None
                 else float(self.previous_error),
-                "no_growth": bool(self.no_growth), "projecting": bool(self.projecting)}
+                "no_growth": bool(self.no_growth), "projecting": bool(self.projecting),
+                "remapping": bool(self.remapping)}
 
     def set_state(self, state: dict) -> None:
         """The inverse of state(): history (newest first) and controller memory."""
@@ -407,6 +423,7 @@ class Stepper:
         self.previous_error = None if math.isnan(error) else error
         self.no_growth = bool(state["no_growth"])
         self.projecting = bool(state.get("projecting", False))
+        self.remapping = bool(state.get("remapping", False))
 
 
 # ----------------------------------------------------------------------------------------

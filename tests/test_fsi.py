@@ -1,6 +1,7 @@
 """The monolithic problem on real scenes: exact interface, pinned pressure, conservation,
 retries, and the Turek-Hron benchmarks on coarse meshes against the published values."""
 
+import json
 import math
 from types import SimpleNamespace
 
@@ -446,11 +447,61 @@ def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
 def test_a_fold_that_shorter_steps_do_not_avoid_stops_the_run(tmp_path, monkeypatch):
     """The undamped scene at dt = 0.1 ms folds its mesh at t = 2.9294 s: each halved step
     succeeded ever closer to the fold, the next failed, down to dt = 3e-12 s, and the run
-    stopped blaming Newton. Staged here: the guard reads a fold past t = 0.0137 s."""
+    stopped blaming Newton. Staged here: the guard reads a fold past t = 0.0137 s, whatever
+    the mesh motion (so Winslow's, the fallback, folds too)."""
     sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.problem.t > 0.0137)
-    with pytest.raises(SimulationStopped, match=r"fold near .* do not avoid it"):
+    with pytest.raises(SimulationStopped, match=r"fold near .*with Winslow's mesh motion "
+                       r"since t = 0.013"):
         sim.run()
     assert 0.0136 < sim.t <= 0.0137
+
+
+def _mesh_residual(p, kind):
+    """|residual| of a mesh-motion law at the state, over the rows it governs (the fluid
+    mesh off the interface and the boundary conditions)."""
+    p._mesh_motion_forms(kind)
+    b = fem_petsc.assemble_vector(fem.form(p.F_mesh))
+    b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    fem_petsc.set_bc(b, p.bcs, p.w.vector, 1.0)      # g - w = 0 there
+    b.pointwiseMult(b, p.mask_off)
+    return b.norm()
+
+
+def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monkeypatch):
+    """The paper's scene at 2x loads folds its harmonic mesh at t = 8.57 s (next to a clamped
+    corner) whatever the step, where Winslow's mesh motion carries it to 10 s. Staged here:
+    the guard reads a fold past t = 0.0137 s only while the motion is harmonic. The run
+    switches (the folded step again, from the current state alone), finishes, says when, and a
+    resumed run would go on with Winslow's; with the fallback off it stops."""
+    sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.problem.t > 0.0137
+                            and sim.problem.mesh_motion_kind == "harmonic")
+    sim.run()
+    assert sim.t == pytest.approx(0.03)
+    assert sim.problem.mesh_motion_kind == "winslow"
+    assert 0.0136 < sim.mesh_motion_switched <= 0.0137
+    assert "kind: winslow" in sim.control.config_yaml          # what a checkpoint keeps
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert summary["mesh_motion_switched_s"] == sim.mesh_motion_switched
+    rows = np.genfromtxt(tmp_path / "solver.csv", delimiter=",", names=True, dtype=None,
+                         encoding=None)
+    after = rows[(rows["accepted"] == 1) & (rows["t_s"] > sim.mesh_motion_switched)]
+    # the step that folded again, as a BDF1 step (to the output time 0.02 s)
+    assert after["t_s"][0] == pytest.approx(0.02) and after["order"][0] == 1
+    assert np.all(after["mesh_jacobian_min"] > 0.9)          # the true guard, Winslow's mesh
+    # the fluid mesh solves Winslow's equation now, not the harmonic one
+    winslow = _mesh_residual(sim.problem, "winslow")
+    assert winslow < 1e-6 * _mesh_residual(sim.problem, "harmonic")
+
+    cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE,
+                                                  "numerics.mesh_motion.fallback=none"])
+    sim = Simulation(cfg, tmp_path / "off", MPI.COMM_SELF, quiet=True)
+    true_guard = sim.min_mesh_jacobian
+    monkeypatch.setattr(sim, "min_mesh_jacobian", lambda: (
+        0.01 if sim.problem.t > 0.0137 else true_guard()[0], np.zeros(2)))
+    with pytest.raises(SimulationStopped, match=r"whatever the step\); outputs"):
+        sim.run()
+    assert sim.problem.mesh_motion_kind == "harmonic"
 
 
 # Published values: bench.TUREK_HRON (Turek & Hron 2006 / FEATFLOW). Tolerances are stated
