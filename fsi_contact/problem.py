@@ -409,7 +409,7 @@ class Problem:
     # ------------------------------------------------------------------ time
     @property
     def mesh_jacobian_is_constant(self) -> bool:
-        return self.cfg.numerics.mesh_motion.kind == "harmonic"
+        return self.mesh_motion_kind == "harmonic"
 
     def set_time(self, t: float):
         """Loads and boundary values at time t."""

@@ -284,7 +284,10 @@ def _finish(folder: Path, returncode: int, wall: float, timed_out: bool) -> Verd
     prior = _read_verdict(folder)               # a resumed cell: add the earlier wall time
     if prior and prior.status in ("interrupted", "timeout"):
         wall += prior.wall_s
-    return Verdict(status, classify(status, message), message, wall)
+    why = classify(status, message)
+    if status == "finished" and s.get("mesh_motion_switched_s") is not None:
+        why = f"Winslow's mesh motion from t = {s['mesh_motion_switched_s']:.4g} s"
+    return Verdict(status, why, message, wall)
 
 
 def run_cells(case: Path, out: Path, cells: list[Cell], jobs: int, limit_s: float,

@@ -489,6 +489,14 @@ def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monke
     # the step that folded again, as a BDF1 step (to the output time 0.02 s)
     assert after["t_s"][0] == pytest.approx(0.02) and after["order"][0] == 1
     assert np.all(after["mesh_jacobian_min"] > 0.9)          # the true guard, Winslow's mesh
+    # Newton's matrix has Winslow's mesh rows at the state (not the harmonic constant ones)
+    p = sim.problem
+    p.jacobian(None, p.w.vector, p.A, p.A)
+    winslow_rows = fem_petsc.assemble_matrix(p.a_mesh, p.bcs, diagonal=0.0)
+    winslow_rows.assemble()
+    winslow_rows.diagonalScale(L=p.mask_off)
+    winslow_rows.axpy(-1.0, p.A_mesh)
+    assert winslow_rows.norm() < 1e-12 * p.A_mesh.norm()
     # the fluid mesh solves Winslow's equation now, not the harmonic one
     winslow = _mesh_residual(sim.problem, "winslow")
     assert winslow < 1e-6 * _mesh_residual(sim.problem, "harmonic")
