@@ -254,10 +254,11 @@ class NewtonSolver:
         self.ksp.setUp()                        # the numeric LU factorisation, timed alone
         if self.split:                          # (each block's is done at its first solve)
             blocks = self.ksp.getPC().getFieldSplitSubKSP()
+            # a harmonic mesh's block never changes: its first LU serves the whole run (or
+            # until the mesh motion falls back to Winslow's: set before the set-up)
+            blocks[1].getPC().setReusePreconditioner(p.mesh_jacobian_is_constant)
             for block in blocks:
                 block.setUp()
-            # a harmonic mesh's block never changes: its first LU serves the whole run
-            blocks[1].getPC().setReusePreconditioner(p.mesh_jacobian_is_constant)
         info.seconds_factorisation += time.perf_counter() - t0
         info.jacobians += 1
         self.jacobian_alpha = p.alpha0_value

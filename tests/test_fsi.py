@@ -407,10 +407,10 @@ def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
 FOLD_CASE = ["contact.method=none", "time.end=0.03", "time.dt=0.01", "output.interval=0.01"]
 
 
-def _with_staged_fold(tmp_path, monkeypatch, folds):
+def _with_staged_fold(tmp_path, monkeypatch, folds, overrides=()):
     """The paper's scene without contact, whose mesh guard reads a fold (det F 0.01)
     whenever folds(sim), and the true value otherwise."""
-    cfg = config.load(CONFIGS / "seed_new.yaml", FOLD_CASE)
+    cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE, *overrides])
     sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
     true_guard = sim.min_mesh_jacobian
 
@@ -467,14 +467,17 @@ def _mesh_residual(p, kind):
     return b.norm()
 
 
-def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monkeypatch):
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monkeypatch,
+                                                                 adaptive):
     """The paper's scene at 2x loads folds its harmonic mesh at t = 8.57 s (next to a clamped
     corner) whatever the step, where Winslow's mesh motion carries it to 10 s. Staged here:
     the guard reads a fold past t = 0.0137 s only while the motion is harmonic. The run
     switches (the folded step again, from the current state alone), finishes, says when, and a
     resumed run would go on with Winslow's; with the fallback off it stops."""
     sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.problem.t > 0.0137
-                            and sim.problem.mesh_motion_kind == "harmonic")
+                            and sim.problem.mesh_motion_kind == "harmonic",
+                            [f"time.adaptive={str(adaptive).lower()}"])
     sim.run()
     assert sim.t == pytest.approx(0.03)
     assert sim.problem.mesh_motion_kind == "winslow"
@@ -486,8 +489,9 @@ def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monke
     rows = np.genfromtxt(tmp_path / "solver.csv", delimiter=",", names=True, dtype=None,
                          encoding=None)
     after = rows[(rows["accepted"] == 1) & (rows["t_s"] > sim.mesh_motion_switched)]
-    # the step that folded again, as a BDF1 step (to the output time 0.02 s)
-    assert after["t_s"][0] == pytest.approx(0.02) and after["order"][0] == 1
+    # the step that folded again, as a BDF1 step (fixed: to the output time 0.02 s)
+    assert after["order"][0] == 1
+    assert adaptive or after["t_s"][0] == pytest.approx(0.02)
     assert np.all(after["mesh_jacobian_min"] > 0.9)          # the true guard, Winslow's mesh
     # Newton's matrix has Winslow's mesh rows at the state (not the harmonic constant ones)
     p = sim.problem
@@ -497,9 +501,10 @@ def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monke
     winslow_rows.diagonalScale(L=p.mask_off)
     winslow_rows.axpy(-1.0, p.A_mesh)
     assert winslow_rows.norm() < 1e-12 * p.A_mesh.norm()
-    # the fluid mesh solves Winslow's equation now, not the harmonic one
+    # the fluid mesh solves Winslow's equation now, not the harmonic one (adaptive: to
+    # Newton's error test, 1e-7 against 8e-3)
     winslow = _mesh_residual(sim.problem, "winslow")
-    assert winslow < 1e-6 * _mesh_residual(sim.problem, "harmonic")
+    assert winslow < 1e-3 * _mesh_residual(sim.problem, "harmonic")
 
     cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE,
                                                   "numerics.mesh_motion.fallback=none"])
