@@ -47,3 +47,28 @@ def test_two_ranks_give_the_serial_quantities(case, overrides):
     assert world.energy_row.keys() == serial.energy_row.keys()
     for name, x in serial.energy_row.items():
         assert world.energy_row[name] == pytest.approx(x, rel=1e-6, abs=1e-12), name
+
+
+def test_the_winslow_fallback_on_two_ranks_gives_the_serial_run(monkeypatch):
+    """The mesh-motion switch is collective (tests/test_fsi.py stages the fold the same
+    way): both runs switch at the same step and end with the same quantities."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["contact.method=none", "time.end=0.03",
+                                                  "time.dt=0.01", "output.interval=0.01"])
+    runs = []
+    for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
+        sim = Simulation(cfg, None, comm, quiet=True)
+        guard = sim.min_mesh_jacobian
+
+        def staged(sim=sim, guard=guard):
+            jmin, where = guard()
+            harmonic = sim.problem.mesh_motion_kind == "harmonic"
+            return (0.01 if harmonic and sim.problem.t > 0.0137 else jmin), where
+        monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+        sim.run()
+        runs.append(sim)
+    world, serial = runs
+    assert world.mesh_motion_switched == serial.mesh_motion_switched is not None
+    assert world.steps == serial.steps and world.rejected == serial.rejected
+    for row_w, row_s in zip(world.series, serial.series, strict=True):
+        for name in row_w:
+            assert row_w[name] == pytest.approx(row_s[name], rel=1e-8, abs=1e-14), name
