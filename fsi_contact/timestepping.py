@@ -380,10 +380,11 @@ class Stepper:
 
     def restart(self, h: float) -> None:
         """The equations changed under the state (the mesh motion's fallback): one BDF1 step
-        h from the newest state alone, accepted without an error test (what changes in it
-        is the new equations' doing, whatever h: a tiny step, as at t = 0, sets the mass
-        terms ~1/h against Newton's round-off floor), then the history restarts from its
-        result, and the adaptive controller from no memory."""
+        h from the newest state alone, accepted without an error test (its change is the new
+        equations', not a time error), then the history restarts from its result and the
+        adaptive controller from no memory. Not a tiny step as at t = 0: on a moving state
+        the mass terms ~1/h put Newton under its round-off floor (at h = 1e-8 s it stalled
+        at |F| ~ 1e-9)."""
         self.history = History(self.t, self.history.states[0])
         self.projecting = self.remapping = True
         self.h = min(h, self.s.dt_max)
