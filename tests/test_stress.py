@@ -28,11 +28,13 @@ def _rows(out):
 
 def test_a_small_grid_reports_every_cell_and_why_the_impossible_ones_failed(tmp_path, cli_env):
     """2 x 2: the paper's loads and 100 times them (the leaflets are pushed until the mesh
-    is about to fold and Newton fails at t = 0.47 s), at two fixed steps."""
+    is about to fold and Newton fails at t = 0.47 s), at two fixed steps. Without the
+    mesh-motion fallback: with it the Winslow mesh crawls on past 0.52 s in 1e-5 s steps
+    (tests/test_fsi.py tests the fallback)."""
     out = tmp_path / "map"
-    p = _stress(out, "--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02",
-                "--set", "time.end=0.6", "--set", "output.interval=0.3", "--jobs", "2",
-                env=cli_env)
+    grid = ["--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02", "--set", "time.end=0.6",
+            "--set", "output.interval=0.3", "--set", "numerics.mesh_motion.fallback=none"]
+    p = _stress(out, *grid, "--jobs", "2", env=cli_env)
     assert p.returncode == 0, p.stderr
     rows = _rows(out)
     assert set(rows) == {"baseline", "load-100", "dt-0.02", "load-100__dt-0.02"}
@@ -51,8 +53,7 @@ def test_a_small_grid_reports_every_cell_and_why_the_impossible_ones_failed(tmp_
     assert md.count("| failed |") == 2 and md.count("| finished") == 2
     assert (out / "stress_1.png").is_file()
 
-    again = _stress(out, "--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02",
-                    "--set", "time.end=0.6", "--set", "output.interval=0.3", env=cli_env)
+    again = _stress(out, *grid, env=cli_env)
     assert again.returncode == 0 and "4 already done, 0 to run" in again.stdout
 
 
