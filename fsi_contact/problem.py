@@ -209,8 +209,8 @@ class Problem:
     def switch_mesh_motion(self, kind: str) -> None:
         """Go on with another mesh-motion law (the fallback when the harmonic mesh folds).
         Same dofs and cells, so the same sparsity: the Jacobian's pattern stays valid."""
-        t0 = time.perf_counter()
         self._mesh_motion_forms(kind)
+        t0 = time.perf_counter()
         self.L_mesh, self.a_mesh = fem.form(self.F_mesh), fem.form(self.J_mesh)
         self.timers.jit += time.perf_counter() - t0
 

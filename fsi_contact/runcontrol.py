@@ -69,7 +69,8 @@ class RunControl:
             w=pb.w.x.array.copy(), tau=tau, stepper=stepper.state(),
             solver=sim.solver.reuse_state(), outputs=outputs, wall=self.wall(),
             config=self.config_yaml, ranks=self.comm.size,
-            extra={"energy": sim.energy.previous})
+            extra={"energy": sim.energy.previous,
+                   "mesh_motion_switched": sim.mesh_motion_switched})
 
     def safe_point(self, stepper, kind: str = "transient") -> None:
         """Collective, once per step: stop, or checkpoint, where every rank agrees."""
@@ -130,9 +131,8 @@ class RunControl:
         sim.energy.previous = rec.extra.get("energy")
         sim.t, sim.steps, sim.newton, sim.rejected = rec.t, rec.steps, rec.newton, rec.rejected
         self.previous_wall = rec.wall
-        earlier = self._summary()
-        self.restarts = earlier.get("restarts", 0) + 1
-        sim.mesh_motion_switched = earlier.get("mesh_motion_switched_s")
+        sim.mesh_motion_switched = rec.extra.get("mesh_motion_switched")
+        self.restarts = self._summary().get("restarts", 0) + 1
         if self.interval:
             self.next_t = (math.floor(rec.t / self.interval + 1e-9) + 1) * self.interval
         ranks = "" if rec.ranks == self.comm.size else (

@@ -330,7 +330,14 @@ class Simulation:
                 self._record(trial, None, None, f"{kind}: {e}", time.perf_counter() - t0)
                 if isinstance(e, MeshFolds) and self._fold_stuck(trial, e):
                     continue                   # the mesh motion switched: the step again
-                stepper.solve_failed(trial, str(e))
+                try:
+                    stepper.solve_failed(trial, str(e))
+                except StepFailure:            # out of retries before 2^10 cuts: fall back
+                    if not (isinstance(e, MeshFolds) and self._can_fall_back()):
+                        raise
+                    first = self._first_fold
+                    self._switch_to_winslow(first[1] if first else trial.h, e)
+                    continue
                 self.log(f"t = {trial.t:.6g} s: {e}; retrying with dt {stepper.h:.3g} s")
                 continue
             t1 = time.perf_counter()
@@ -485,14 +492,17 @@ class Simulation:
             return False
         if trial.h >= first[1] / 2**self.FOLD_CUTS:
             return False
-        mm = self.cfg.numerics.mesh_motion
-        if mm.kind == "harmonic" and mm.fallback == "winslow":
+        if self._can_fall_back():
             self._switch_to_winslow(first[1], e)
             return True
         raise SimulationStopped(
             f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}; steps cut from "
             f"{first[1]:.3g} s to {trial.h:.3g} s do not avoid it (the mesh folds "
             f"here whatever the step){self._since_switch()}; outputs up to then are kept")
+
+    def _can_fall_back(self) -> bool:
+        mm = self.cfg.numerics.mesh_motion
+        return mm.kind == "harmonic" and mm.fallback == "winslow"
 
     def _since_switch(self) -> str:
         return "" if self.mesh_motion_switched is None else \

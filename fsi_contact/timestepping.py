@@ -249,6 +249,7 @@ class Stepper:
             # t = 0 on fluid at rest): a tiny first BDF1 step projects it, then the
             # history restarts from there (after a remapping step too: see restart())
             self.projecting = self.remapping = False
+            self.failures = 0
             start = np.array(y, dtype=float, copy=True)
             if self.algebraic is not None:
                 # their projected values carry the start's impulse (an inflow switched on

@@ -17,6 +17,7 @@ from petsc4py import PETSc
 
 from fsi_contact import config
 from fsi_contact.bench import TUREK_HRON
+from fsi_contact.io import checkpoint
 from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
@@ -467,22 +468,32 @@ def _mesh_residual(p, kind):
     return b.norm()
 
 
-@pytest.mark.parametrize("adaptive", [False, True])
+@pytest.mark.parametrize("adaptive, retries", [(False, 6), (True, 6), (False, 1)])
 def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monkeypatch,
-                                                                 adaptive):
+                                                                 adaptive, retries):
     """The paper's scene at 2x loads folds its harmonic mesh at t = 8.57 s (next to a clamped
     corner) whatever the step, where Winslow's mesh motion carries it to 10 s. Staged here:
     the guard reads a fold past t = 0.0137 s only while the motion is harmonic. The run
     switches (the folded step again, from the current state alone), finishes, says when, and a
-    resumed run would go on with Winslow's; with the fallback off it stops."""
+    resumed run would go on with Winslow's; with the fallback off it stops. With one retry
+    allowed the stepper gives up before 2^10 cuts: the switch comes then."""
     sim = _with_staged_fold(tmp_path, monkeypatch, lambda sim: sim.problem.t > 0.0137
                             and sim.problem.mesh_motion_kind == "harmonic",
-                            [f"time.adaptive={str(adaptive).lower()}"])
+                            [f"time.adaptive={str(adaptive).lower()}",
+                             f"solver.max_retries={retries}"])
     sim.run()
     assert sim.t == pytest.approx(0.03)
     assert sim.problem.mesh_motion_kind == "winslow"
-    assert 0.0136 < sim.mesh_motion_switched <= 0.0137
+    if retries == 1:          # two folds in a row (t = 0.02, 0.015 s) from the step at 0.01
+        assert sim.mesh_motion_switched == pytest.approx(0.01)
+    else:
+        assert 0.0136 < sim.mesh_motion_switched <= 0.0137
     assert "kind: winslow" in sim.control.config_yaml          # what a checkpoint keeps
+    written = sim.control.checkpoint(sim.control.capture(sim.stepper, "transient"))
+    meta = checkpoint.latest(tmp_path, MPI.COMM_SELF)
+    assert meta.path == written and "kind: winslow" in meta.config
+    back = checkpoint.read(meta, checkpoint.DofNames(sim.problem))
+    assert back.extra["mesh_motion_switched"] == sim.mesh_motion_switched
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "completed"
     assert summary["mesh_motion_switched_s"] == sim.mesh_motion_switched

@@ -247,3 +247,26 @@ def test_fixed_steps_halve_after_a_failed_solve_and_come_back():
         st.solve_failed(st.trial(), "test")
     with pytest.raises(StepFailure, match="halvings"):
         st.solve_failed(st.trial(), "test")
+
+
+@pytest.mark.parametrize("adaptive_steps", [False, True])
+def test_a_restart_takes_one_bdf1_step_from_the_newest_state_then_a_fresh_history(
+        adaptive_steps):
+    """Stepper.restart (the mesh motion's fallback): the next step is BDF1 from the newest
+    state alone, with the step asked for, accepted whatever its error; its failed tries do
+    not count against the steps after it; then the history starts from its result."""
+    never = (lambda e, y, y_ref, first: (10.0, "y"))       # every error test fails
+    st = Stepper(StepperSettings(adaptive_steps, 2, 0.01, max_retries=3), 0.0, np.zeros(1),
+                 [1.0], never if adaptive_steps else wrms(1e-3, 1e-6))
+    if adaptive_steps:
+        st.judge(st.trial(), np.zeros(1))                     # the projecting first step
+    for k in range(1, 3):
+        st.history.push(0.01 * k, np.full(1, float(k)))       # two states of history
+    st.restart(0.004)
+    st.solve_failed(st.trial(), "test")                       # one failed try of it
+    trial = st.trial()
+    assert trial.order == 1 and trial.t - 0.02 == pytest.approx(trial.h)
+    assert trial.guess == pytest.approx(2.0)                  # from the newest state alone
+    assert st.judge(trial, np.full(1, 5.0)).accepted          # no error test
+    assert st.failures == 0
+    assert len(st.history) == 1 and st.history.states[0] == pytest.approx(5.0)

@@ -234,7 +234,9 @@ def _write_file(path: Path, rec: Record, keys, data, mesh: dict) -> None:
             attrs = {"format": FORMAT, "version": __version__, "kind": rec.kind, "t": rec.t,
                      "steps": rec.steps, "newton": rec.newton, "rejected": rec.rejected,
                      "wall_seconds": rec.wall, "ranks": rec.ranks, "config": rec.config,
-                     "written": time.strftime("%Y-%m-%d %H:%M:%S")}
+                     "written": time.strftime("%Y-%m-%d %H:%M:%S"),
+                     # t of the mesh motion's fallback to Winslow's (NaN: none)
+                     "mesh_motion_switched": _nan(rec.extra.get("mesh_motion_switched"))}
             f.attrs.update(attrs)
             f["keys"] = keys
             for name, values in data.items():
@@ -371,7 +373,9 @@ def read(meta: Meta, names: DofNames) -> Record:
                   rejected=int(a["rejected"]), w=local("state"), tau=local_tau("tau"),
                   stepper=stepper, solver=solver, outputs=dict(meta.outputs),
                   wall=float(a["wall_seconds"]), config=str(a["config"]),
-                  ranks=int(a["ranks"]), extra={"energy": _energy(raw["energy"])})
+                  ranks=int(a["ranks"]),
+                  extra={"energy": _energy(raw["energy"]),
+                         "mesh_motion_switched": _none(a.get("mesh_motion_switched", math.nan))})
 
 
 def _energy(attrs: dict | None):
