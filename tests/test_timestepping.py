@@ -255,7 +255,9 @@ def test_a_restart_takes_one_bdf1_step_from_the_newest_state_then_a_fresh_histor
     """Stepper.restart (the mesh motion's fallback): the next step is BDF1 from the newest
     state alone, with the step asked for, accepted whatever its error; its failed tries do
     not count against the steps after it; then the history starts from its result."""
-    never = (lambda e, y, y_ref, first: (10.0, "y"))       # every error test fails
+    def never(e, y, y_ref, first):
+        return 10.0, "y"                                      # every error test fails
+
     st = Stepper(StepperSettings(adaptive_steps, 2, 0.01, max_retries=3), 0.0, np.zeros(1),
                  [1.0], never if adaptive_steps else wrms(1e-3, 1e-6))
     if adaptive_steps:
