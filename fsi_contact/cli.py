@@ -91,8 +91,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="run again the cells that failed or ran out of time")
     sp.add_argument("--dt-check", action="store_true",
                     help="run each finished fixed-step cell whose contact force oscillates "
-                         "again at dt/2 and dt/4: an oscillation that converges in dt is "
-                         "the model's own, not chattering")
+                         "again at dt/2 and dt/4, then at dt/8 and dt/16 (each up to 2 and "
+                         "4 x --limit) while it has not converged: an oscillation that "
+                         "converges in dt is the model's own, not chattering")
     sp.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="the map's folder: stress.md, stress.csv, heat maps, cells/")
     sp = sub.add_parser("bench", help="benchmarks against published values (slow)")

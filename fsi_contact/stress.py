@@ -166,18 +166,23 @@ def _resolved(cfg: config.Config) -> str:
     return json.dumps(dataclasses.asdict(cfg), sort_keys=True, default=str)
 
 
-DT_CHECK = ("dt", "dt/2", "dt/4")
 DT_CHECK_KEY = "dt check of"
+DT_CHECK_HALVINGS = 4     # --dt-check goes on down to dt/16 while an oscillation has not
+                          # converged (a flutter BDF2 damps at 2 ms converges at ~0.25 ms)
+
+
+def _dt_label(halvings: int) -> str:
+    return "dt" if halvings == 0 else f"dt/{2**halvings}"
 
 
 def dt_check_cells(case: Path, cells: list[Cell], results: list[Result], study: int
                    ) -> tuple[list[Sweep], list[Cell]]:
     """The study `--dt-check` adds: each finished fixed-step cell whose contact force
     oscillates and is not yet told apart (no converging dt sequence in the grid), again at
-    dt/2 and dt/4, so that model_oscillations can see whether the oscillation converges.
-    Returns the study's sweeps (the cells, the steps) and its cells (the cell itself at "dt";
-    a step the grid already has shares that cell's folder)."""
-    folder_of = {c.resolved: c.name for c in cells}
+    dt/2 and dt/4, so that model_oscillations can see whether the oscillation converges
+    (dt_check_deeper goes on from there). Returns the study's sweeps (the cells, the steps)
+    and its cells (the cell itself at "dt"; a step the grid already has shares that cell's
+    folder)."""
     picked: dict[str, Result] = {}
     for r in results:
         if r.verdict.status == "finished" and r.chattering and not r.model_oscillation \
@@ -185,18 +190,45 @@ def dt_check_cells(case: Path, cells: list[Cell], results: list[Result], study: 
             picked.setdefault(r.cell.name, r)
     extra = []
     for name, r in picked.items():
-        dt = float(json.loads(r.cell.resolved)["time"]["dt"])
-        for fraction, label in zip((1, 2, 4), DT_CHECK, strict=True):
-            values = ((DT_CHECK_KEY, name), ("time.dt", label))
-            if fraction == 1:
-                extra.append(Cell(study, values, r.cell.overrides, name, r.cell.resolved))
-                continue
-            sets = (*r.cell.overrides, f"time.dt={dt / fraction!r}")
-            finer = _resolved(config.load(case, list(sets)))
-            folder = folder_of.setdefault(finer, f"{name}__dt-{dt / fraction:g}")
-            extra.append(Cell(study, values, sets, folder, finer))
-    sweeps = [Sweep(DT_CHECK_KEY, tuple(picked)), Sweep("time.dt", DT_CHECK)]
+        at = Cell(study, ((DT_CHECK_KEY, name), ("time.dt", _dt_label(0))),
+                  r.cell.overrides, name, r.cell.resolved)
+        extra += [at, *(_dt_check_cell(case, cells, at, study, k) for k in (1, 2))]
+    sweeps = [Sweep(DT_CHECK_KEY, tuple(picked)),
+              Sweep("time.dt", tuple(_dt_label(k) for k in range(3)))]
     return sweeps, extra
+
+
+def _dt_check_cell(case: Path, cells: list[Cell], at_dt: Cell, study: int,
+                   halvings: int) -> Cell:
+    """The dt check's cell `at_dt` (the cell at its own dt) at dt / 2^halvings; a step the
+    grid already has shares that cell's folder."""
+    name = at_dt.name
+    dt = float(json.loads(at_dt.resolved)["time"]["dt"]) / 2**halvings
+    sets = (*at_dt.overrides, f"time.dt={dt!r}")
+    finer = _resolved(config.load(case, list(sets)))
+    folder = {c.resolved: c.name for c in cells}.get(finer, f"{name}__dt-{dt:g}")
+    return Cell(study, ((DT_CHECK_KEY, name), ("time.dt", _dt_label(halvings))), sets,
+                folder, finer)
+
+
+def dt_check_deeper(case: Path, cells: list[Cell], results: list[Result], study: int,
+                    halvings: int) -> list[Cell]:
+    """The dt check's next step dt / 2^halvings for each of its cells whose steps so far
+    all finished oscillating without converging (results: model_oscillations applied)."""
+    by_cell: dict[str, list[Result]] = {}
+    for r in results:
+        if r.cell.study == study:
+            by_cell.setdefault(dict(r.cell.values)[DT_CHECK_KEY], []).append(r)
+    deeper = []
+    for rs in by_cell.values():
+        steps = {dict(r.cell.values)["time.dt"]: r for r in rs}
+        if _dt_label(halvings - 1) not in steps or _dt_label(halvings) in steps:
+            continue
+        if all(r.verdict.status == "finished" and r.chattering and not r.model_oscillation
+               for r in rs):
+            deeper.append(_dt_check_cell(case, cells, steps[_dt_label(0)].cell, study,
+                                         halvings))
+    return deeper
 
 
 def default_studies(case: Path, base_overrides: list[str]) -> list[list[Sweep]]:
@@ -516,9 +548,11 @@ class Result:
 
 # A contact-force oscillation is the model's (a flutter the equations have), not chattering,
 # when it converges as dt falls: the same configuration at its three finest fixed steps all
-# finished and oscillating, the dominant frequency's change shrinking from one dt to the
-# next and the last one within DT_FREQUENCY of it, the amplitude's within DT_AMPLITUDE.
-# Chattering (a penalty bouncing, a step-size artefact) changes or vanishes with dt instead.
+# finished and oscillating, the dominant frequency at each within DT_FREQUENCY of the
+# finest's, the amplitude within DT_AMPLITUDE. (A change that shrinks once is not enough:
+# the damped scene at 2x loads went 121, 131, 132.5 Hz at dt 1, 0.5, 0.25 ms, then 124 Hz
+# at 0.125 ms.) Chattering (a penalty bouncing, a step-size artefact) changes or vanishes
+# with dt instead.
 DT_FREQUENCY = 0.05
 DT_AMPLITUDE = 0.25
 DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest: the same one
@@ -549,9 +583,9 @@ def model_oscillations(results: list[Result]) -> None:
         if not all(r.verdict.status == "finished" and r.chattering for r in finest) \
                 or not all(math.isfinite(x) for x in f + a):
             continue
-        d1, d2 = abs(f[1] - f[0]), abs(f[2] - f[1])
-        if not (d2 <= d1 and d2 <= DT_FREQUENCY * f[2]
-                and abs(a[2] - a[1]) <= DT_AMPLITUDE * max(a[1], a[2])):
+        if not all(abs(x - f[2]) <= DT_FREQUENCY * f[2]
+                   and abs(y - a[2]) <= DT_AMPLITUDE * max(y, a[2])
+                   for x, y in zip(f[:2], a[:2], strict=True)):
             continue
         dts = sorted(group, reverse=True)[-3:]
         why = (f"{f[2]:.0f} Hz, converged in dt: "
@@ -738,9 +772,9 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
              "of F over its last 2 s of contact. An oscillation is *the model's own* (a "
              "flutter of the equations, not chattering) when the same cell at its three "
-             f"finest fixed steps finished oscillating, with f_dom's change shrinking from "
-             f"one dt to the next, the last within {DT_FREQUENCY:.0%} and the amplitude's "
-             f"within {DT_AMPLITUDE:.0%}; chattering changes or vanishes with dt instead. "
+             f"finest fixed steps finished oscillating, with f_dom at each within "
+             f"{DT_FREQUENCY:.0%} of the finest's and the amplitude within "
+             f"{DT_AMPLITUDE:.0%}; chattering changes or vanishes with dt instead. "
              "Slip: the largest tangential "
              "distance between a loaded contact node and its (fixed) partner point. Energy "
              "balance: (kinetic + strain energy gained - work of loads, outflow and contact + "
@@ -806,6 +840,17 @@ def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], 
                     say(f"stress: --dt-check: {len(check[0].values)} oscillating cells "
                         "again at dt/2 and dt/4")
                     run_cells(case, out, extra, jobs, limit_s, launcher, rerun, say)
+                for k in range(3, DT_CHECK_HALVINGS + 1 if extra else 0):
+                    more = dt_check_deeper(case, cells, collect(out, cells), len(studies) - 1,
+                                           k)
+                    if not more:
+                        break
+                    check[1] = Sweep("time.dt", (*check[1].values, _dt_label(k)))
+                    cells = [*cells, *more]
+                    say(f"stress: --dt-check: {len(more)} oscillations not converged in dt: "
+                        f"again at {_dt_label(k)}, each up to {2**(k - 2)} x the limit")
+                    run_cells(case, out, more, jobs, limit_s * 2**(k - 2), launcher, rerun,
+                              say)
         finally:                          # the report of what is done, also after a stop
             md = write_report(out, case, studies, cells, command, limit_s)
     return md

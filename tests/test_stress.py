@@ -29,8 +29,9 @@ def _rows(out):
 def test_a_small_grid_reports_every_cell_and_why_the_impossible_ones_failed(tmp_path, cli_env):
     """2 x 2: the paper's loads and 100 times them (the leaflets are pushed until the mesh
     is about to fold and Newton fails at t = 0.47 s), at two fixed steps. Without the
-    mesh-motion fallback: with it the Winslow mesh crawls on past 0.52 s in 1e-5 s steps
-    (tests/test_fsi.py tests the fallback)."""
+    mesh-motion fallback: with it Winslow's mesh goes on in 1e-5 s steps, Newton failing
+    and retrying, to a fold at 0.52 s after 416 attempts (4.5 min of this test on a loaded
+    machine; tests/test_fsi.py tests the fallback)."""
     out = tmp_path / "map"
     grid = ["--sweep", "load=1,100", "--sweep", "time.dt=0.01,0.02", "--set", "time.end=0.6",
             "--set", "output.interval=0.3", "--set", "numerics.mesh_motion.fallback=none"]
@@ -131,35 +132,40 @@ def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False,
 
 
 def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
-    """The damped scene at 2x load (docs/stress/damped_load2_dt): 112.3, 120.4, 123.8 Hz at
-    dt 2, 1, 0.5 ms is the model's flutter; a frequency that doubles with each halving of
-    dt, one whose finest dt failed, and adaptive cells (dt only a first step) are not."""
+    """A frequency whose three finest steps agree within 5 % is the model's flutter; one
+    whose change shrank once and then jumped again (the damped scene at 2x loads: 120.6,
+    131.0, 132.5, then 124.0 Hz at dt 0.125 ms), one that doubles with each halving of dt,
+    one whose finest dt failed, and adaptive cells (dt only a first step) are not."""
     converging = [_cell(0.01, 60.0, 0.05), _cell(0.002, 112.3, 0.10), _cell(0.001, 120.4),
-                  _cell(0.0005, 123.8, 0.139)]
+                  _cell(0.0005, 123.8, 0.139), _cell(0.00025, 124.6, 0.135)]
+    jumping = [_cell(dt, f, penalty=1e11) for dt, f in ((0.001, 120.6), (0.0005, 131.0),
+                                                        (0.00025, 132.5), (0.000125, 124.0))]
     moving = [_cell(dt, f, penalty=1e12) for dt, f in ((0.002, 40.0), (0.001, 80.0),
                                                        (0.0005, 160.0))]
-    failed = [_cell(0.002, 112.3, penalty=1e8), _cell(0.001, 120.4, penalty=1e8),
-              _cell(0.0005, 123.8, penalty=1e8, status="failed")]
+    failed = [_cell(0.001, 120.4, penalty=1e8), _cell(0.0005, 123.8, penalty=1e8),
+              _cell(0.00025, 124.6, penalty=1e8, status="failed")]
     adaptive = [_cell(dt, f, penalty=1e10, adaptive=True)
-                for dt, f in ((0.002, 112.3), (0.001, 120.4), (0.0005, 123.8))]
-    results = converging + moving + failed + adaptive
+                for dt, f in ((0.001, 120.4), (0.0005, 123.8), (0.00025, 124.6))]
+    results = converging + jumping + moving + failed + adaptive
     stress.model_oscillations(results)
-    assert [bool(r.model_oscillation) for r in converging] == [False, True, True, True]
-    assert "124 Hz, converged in dt: 112.3, 120.4, 123.8 Hz at dt 2, 1, 0.5 ms" \
+    assert [bool(r.model_oscillation) for r in converging] == [False, True, True, True, True]
+    assert "125 Hz, converged in dt: 120.4, 123.8, 124.6 Hz at dt 1, 0.5, 0.25 ms" \
         == converging[-1].model_oscillation
     assert all(r.chattering and not r.safe and r.safe_but_oscillating
                for r in converging[1:])
-    assert not any(r.model_oscillation for r in moving + failed + adaptive)
-    study = [stress.Sweep("time.dt", ("0.01", "0.002", "0.001", "0.0005")),
-             stress.Sweep("contact.penalty", ("1e9", "1e12", "1e8", "1e10"))]
+    assert not any(r.model_oscillation for r in jumping + moving + failed + adaptive)
+    study = [stress.Sweep("time.dt", ("0.01", "0.002", "0.001", "0.0005", "0.00025",
+                                      "0.000125")),
+             stress.Sweep("contact.penalty", ("1e9", "1e11", "1e12", "1e8", "1e10"))]
     line, = stress.envelope([study], [results])
-    assert ("with the model's own oscillation (124 Hz, converged in dt: 112.3, 120.4, 123.8 "
-            "Hz at dt 2, 1, 0.5 ms) at dt=0.002, penalty=1e+09; dt=0.001, penalty=1e+09; "
-            "dt=0.0005, penalty=1e+09; not:") in line
+    assert ("with the model's own oscillation (125 Hz, converged in dt: 120.4, 123.8, 124.6 "
+            "Hz at dt 1, 0.5, 0.25 ms) at dt=0.002, penalty=1e+09; dt=0.001, penalty=1e+09; "
+            "dt=0.0005, penalty=1e+09; dt=0.00025, penalty=1e+09; not:") in line
     assert "dt=0.0005, penalty=1e+12 (oscillating at 160 Hz)" in line
+    assert "dt=0.000125, penalty=1e+11 (oscillating at 124 Hz)" in line
     table = "\n".join(stress.study_table(study, results))
-    assert table.count("(the model's oscillation, converged in dt)") == 3
-    assert table.count("(chattering)") == 9     # the rest that finished (60 Hz: another mode)
+    assert table.count("(the model's oscillation, converged in dt)") == 4
+    assert table.count("(chattering)") == 13    # the rest that finished (60 Hz: another mode)
 
 
 def _done_cell(folder, f_hz):
@@ -176,12 +182,16 @@ def _done_cell(folder, f_hz):
                                                       wall_s=1.0)))
 
 
-@pytest.mark.parametrize("frequencies, model", [((112.3, 120.4, 123.8), True),
-                                                ((40.0, 80.0, 160.0), False)])
-def test_dt_check_reruns_an_oscillating_cell_at_dt_2_and_dt_4_and_tells_it_apart(
+@pytest.mark.parametrize("frequencies, model", [
+    ((120.4, 123.8, 124.6), True),                  # converges by dt/4: no finer step
+    ((66.0, 73.0, 75.1, 75.5), True),               # by dt/8
+    ((111.6, 120.6, 131.0, 132.5, 124.0), False),   # the damped 2x loads: not by dt/16
+    ((40.0, 80.0, 160.0, 320.0, 640.0), False)])    # never
+def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apart(
         tmp_path, frequencies, model):
-    """--dt-check adds each oscillating fixed-step cell at dt/2 and dt/4 (cells found done
-    here, so nothing runs) and the report says which oscillation converges in dt."""
+    """--dt-check adds each oscillating fixed-step cell at dt/2 and dt/4, then at dt/8 and
+    dt/16 while its oscillation has not converged (cells found done here, so nothing runs),
+    and the report says which oscillation converges in dt."""
     case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false", "time.dt=0.002"]
     cells = stress.build_grid(case, [[stress.Sweep("contact.penalty", ("1e9",))]], base)
     study, extra = stress.dt_check_cells(case, cells, [
@@ -190,17 +200,26 @@ def test_dt_check_reruns_an_oscillating_cell_at_dt_2_and_dt_4_and_tells_it_apart
                        "amplitude": 0.1})], 1)
     assert [c.name for c in extra] == ["baseline", "baseline__dt-0.001", "baseline__dt-0.0005"]
     assert [json.loads(c.resolved)["time"]["dt"] for c in extra] == [0.002, 0.001, 0.0005]
-    for name, f in zip([c.name for c in extra], frequencies, strict=True):
+    names = [*(c.name for c in extra), "baseline__dt-0.00025", "baseline__dt-0.000125"]
+    for name, f in zip(names, frequencies, strict=False):
         _done_cell(tmp_path / "cells" / name, f)
     lines = []
     md = stress.stress(case, tmp_path, ["contact.penalty=1e9"], base, 1, 60.0, 1, False,
                        "test", say=lines.append, dt_check=True)
-    assert "--dt-check: 1 oscillating cells again at dt/2 and dt/4" in "\n".join(lines)
-    assert "stress: 3 cells, 3 already done, 0 to run" in "\n".join(lines)   # the check's
+    said = "\n".join(lines)
+    assert "--dt-check: 1 oscillating cells again at dt/2 and dt/4" in said
+    assert "stress: 3 cells, 3 already done, 0 to run" in said   # the check's
+    assert ("again at dt/8, each up to 2 x the limit" in said) == (len(frequencies) > 3)
+    assert ("again at dt/16, each up to 4 x the limit" in said) == (len(frequencies) > 4)
+    assert "to run" not in said.replace("0 to run", "")         # every step found done
     text = md.read_text()
     assert "## 2. dt check of x time.dt" in text
-    assert ("with the model's own oscillation (124 Hz, converged in dt" in text) == model
-    assert ("(oscillating at 160 Hz)" in text) == (not model)
+    converged = round(frequencies[-1])
+    assert (f"with the model's own oscillation ({converged} Hz, converged in dt" in text) \
+        == model
+    assert (f"(oscillating at {converged} Hz)" in text) == (not model)
+    rows = list(csv.DictReader(open(tmp_path / "stress.csv", newline="")))
+    assert sum(r["study"] == "2" for r in rows) == len(frequencies)
 
 
 def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):

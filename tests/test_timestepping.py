@@ -249,6 +249,38 @@ def test_fixed_steps_halve_after_a_failed_solve_and_come_back():
         st.solve_failed(st.trial(), "test")
 
 
+def _run_fixed_steps(st: Stepper, solves, end: float, attempts: int) -> int:
+    """Drive a fixed-step stepper with a solve that works when solves(t_new, h) says so."""
+    for n in range(attempts):
+        if st.done(end):
+            return n
+        trial = st.trial()
+        if solves(trial.t, trial.h):
+            st.judge(trial, np.zeros(1))
+        else:
+            st.solve_failed(trial, "test")
+    return attempts
+
+
+def test_fixed_steps_that_keep_failing_far_below_dt_stop_as_a_time_step_collapse():
+    """A run whose solves work only below dt/300 (each success doubles the step into the
+    next failure) would creep on at ~dt/400 until its wall-time limit: it stops once 200
+    attempts have not advanced one dt. An impact that needs dt/64 for a while does not."""
+    dt = 0.01
+    st = Stepper(StepperSettings(False, 2, dt, max_retries=6), 0.0, np.zeros(1), [1.0],
+                 wrms(1e-3, 1e-6))
+    _run_fixed_steps(st, lambda t, h: not (0.1 < t < 0.13) or h <= dt / 64, 1.0, 10_000)
+    assert st.done(1.0)                                      # ~100 attempts a dt there
+    st = Stepper(StepperSettings(False, 2, dt, max_retries=10), 0.0, np.zeros(1), [1.0],
+                 wrms(1e-3, 1e-6))
+    with pytest.raises(StepFailure, match="time step collapse: 201 attempts since t = 0 s"):
+        _run_fixed_steps(st, lambda t, h: h <= dt / 300, 1.0, 10_000)
+    again = Stepper(StepperSettings(False, 2, dt, max_retries=10), 0.0, np.zeros(1), [1.0],
+                    wrms(1e-3, 1e-6))
+    again.set_state(st.state())                               # a checkpoint keeps the count
+    assert (again.creep_mark, again.creep_attempts) == (st.creep_mark, st.creep_attempts)
+
+
 @pytest.mark.parametrize("adaptive_steps", [False, True])
 def test_a_restart_takes_one_bdf1_step_from_the_newest_state_then_a_fresh_history(
         adaptive_steps):
