@@ -840,20 +840,28 @@ def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], 
                     say(f"stress: --dt-check: {len(check[0].values)} oscillating cells "
                         "again at dt/2 and dt/4")
                     run_cells(case, out, extra, jobs, limit_s, launcher, rerun, say)
-                for k in range(3, DT_CHECK_HALVINGS + 1 if extra else 0):
-                    more = dt_check_deeper(case, cells, collect(out, cells), len(studies) - 1,
-                                           k)
-                    if not more:
-                        break
-                    check[1] = Sweep("time.dt", (*check[1].values, _dt_label(k)))
-                    cells = [*cells, *more]
-                    say(f"stress: --dt-check: {len(more)} oscillations not converged in dt: "
-                        f"again at {_dt_label(k)}, each up to {2**(k - 2)} x the limit")
-                    run_cells(case, out, more, jobs, limit_s * 2**(k - 2), launcher, rerun,
-                              say)
+                    _dt_check_on(case, out, cells, check, len(studies) - 1, jobs, limit_s,
+                                 launcher, rerun, say)
         finally:                          # the report of what is done, also after a stop
             md = write_report(out, case, studies, cells, command, limit_s)
     return md
+
+
+def _dt_check_on(case: Path, out: Path, cells: list[Cell], check: list[Sweep], study: int,
+                 jobs: int, limit_s: float, launcher, rerun: bool, say) -> None:
+    """--dt-check after dt/2 and dt/4: dt/8, then dt/16, for the checked cells whose
+    oscillation has not converged yet (a cell at dt/2^k may run 2^(k-2) times the limit:
+    it has that many more steps). Adds them to `cells` (before they run, so that a stop
+    still reports them) and their steps to `check`."""
+    for k in range(3, DT_CHECK_HALVINGS + 1):
+        more = dt_check_deeper(case, cells, collect(out, cells), study, k)
+        if not more:
+            break
+        check[1] = Sweep("time.dt", (*check[1].values, _dt_label(k)))
+        cells.extend(more)
+        say(f"stress: --dt-check: {len(more)} oscillations not converged in dt: again at "
+            f"{_dt_label(k)}, each up to {2**(k - 2)} x the limit")
+        run_cells(case, out, more, jobs, limit_s * 2**(k - 2), launcher, rerun, say)
 
 
 @contextlib.contextmanager

@@ -374,7 +374,7 @@ class Stepper:
                     f"{self.creep_mark:.6g} s advanced {self.t - self.creep_mark:.3g} s, less "
                     f"than one time.dt = {self.s.dt:g} s: solves keep failing at a small "
                     "fraction of dt (a model past what its mesh and loads allow, or a dt "
-                    "far too long here: try time.adaptive: true)")
+                    "far too long here: a shorter time.dt, or time.adaptive: true)")
             self.h = trial.h / 2
             return
         self._cut(trial.h * 0.25, 1 if self.failures >= 3 else trial.order, why)
