@@ -339,6 +339,8 @@ class Simulation:
                     self._switch_to_winslow(first[1] if first else trial.h, e)
                     continue
                 self.log(f"t = {trial.t:.6g} s: {e}; retrying with dt {stepper.h:.3g} s")
+                if note := stepper.creep_note():
+                    self.log(f"t = {trial.t:.6g} s: {note}")
                 continue
             t1 = time.perf_counter()
             verdict = stepper.judge(trial, pb.w.x.array)

@@ -38,7 +38,7 @@ SAFETY = 0.9             # aim the error at SAFETY^(k+1) of the tolerance (the p
                          # the PI rule settles where SAFETY err^(-0.3/(k+1)) = 1: err 0.35
                          # at k = 2, as measured on the damped scene: 0.3-0.4)
 PROJECTION_STEP = 1e-8   # of the end time: the first, projecting step of an adaptive run
-CREEP_ATTEMPTS = 200     # fixed steps: this many attempts not advancing one dt: a collapse
+CREEP_ATTEMPTS = 200     # fixed steps: this many attempts not advancing one dt: creeping
 
 
 def bdf_coefficients(times: Sequence[float]) -> np.ndarray:
@@ -205,7 +205,8 @@ class Stepper:
         self.remapping = False                         # ... or moves the mesh (restart())
         self.algebraic = algebraic                     # entries with no time derivative
         self.creep_mark = t0                           # fixed steps: attempts since the run
-        self.creep_attempts = 0                        # last advanced a whole dt (_count_attempt)
+        self.creep_attempts = 0                        # last advanced a whole dt (creep_note)
+        self.creep_noted = False
 
     @property
     def t(self) -> float:
@@ -368,24 +369,30 @@ class Stepper:
             if self.failures > self.s.max_retries:
                 raise StepFailure(f"{why}; no success after {self.s.max_retries} halvings of dt")
             self._count_attempt()
-            if self.creep_attempts > CREEP_ATTEMPTS:
-                raise StepFailure(
-                    f"{why}; time step collapse: {self.creep_attempts} attempts since t = "
-                    f"{self.creep_mark:.6g} s advanced {self.t - self.creep_mark:.3g} s, less "
-                    f"than one time.dt = {self.s.dt:g} s: solves keep failing at a small "
-                    "fraction of dt (a model past what its mesh and loads allow, or a dt "
-                    "far too long here: a shorter time.dt, or time.adaptive: true)")
             self.h = trial.h / 2
             return
         self._cut(trial.h * 0.25, 1 if self.failures >= 3 else trial.order, why)
 
     def _count_attempt(self) -> None:
-        """Fixed steps: one more attempt since the run last advanced a whole dt. Without
-        this a run whose steps keep failing (each failure halves, each success keeps or
-        doubles) creeps on at 1/100-1/1000 of dt until its wall-time limit."""
+        """Fixed steps: one more attempt since the run last advanced a whole dt."""
         if self.t >= self.creep_mark + self.s.dt * (1 - 1e-9):
-            self.creep_mark, self.creep_attempts = self.t, 0
+            self.creep_mark, self.creep_attempts, self.creep_noted = self.t, 0, False
         self.creep_attempts += 1
+
+    def creep_note(self) -> str | None:
+        """Once per dt that takes more than CREEP_ATTEMPTS attempts (fixed steps): what to
+        tell the user. A run whose solves keep failing (each failure halves, each success
+        keeps or doubles) can creep on at 1/100-1/1000 of dt for as long as it is let;
+        a start from rest that needs steps of dt/70 for a while is sound, so this is said,
+        not a stop."""
+        if self.creep_noted or self.creep_attempts <= CREEP_ATTEMPTS:
+            return None
+        self.creep_noted = True
+        return (f"note: {self.creep_attempts} attempts since t = {self.creep_mark:.6g} s have "
+                f"advanced {self.t - self.creep_mark:.3g} s, less than one time.dt = "
+                f"{self.s.dt:g} s: the solves keep failing at a small fraction of dt (a model "
+                "past what its mesh and loads allow, or a dt far too long here: a shorter "
+                "time.dt, or time.adaptive: true)")
 
     def _cut(self, h: float, order: int, why: str) -> None:
         if self.failures > self.s.max_failures:
@@ -413,7 +420,7 @@ class Stepper:
         self.failures = 0
         self.previous_error = None
         self.no_growth = False
-        self.creep_mark, self.creep_attempts = self.t, 0
+        self.creep_mark, self.creep_attempts, self.creep_noted = self.t, 0, False
 
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict:
@@ -429,7 +436,8 @@ class Stepper:
                 else float(self.previous_error),
                 "no_growth": bool(self.no_growth), "projecting": bool(self.projecting),
                 "remapping": bool(self.remapping), "creep_mark": float(self.creep_mark),
-                "creep_attempts": int(self.creep_attempts)}
+                "creep_attempts": int(self.creep_attempts),
+                "creep_noted": bool(self.creep_noted)}
 
     def set_state(self, state: dict) -> None:
         """The inverse of state(): history (newest first) and controller memory."""
@@ -450,6 +458,7 @@ class Stepper:
         self.remapping = bool(state.get("remapping", False))
         self.creep_mark = float(state.get("creep_mark", self.history.times[0]))
         self.creep_attempts = int(state.get("creep_attempts", 0))
+        self.creep_noted = bool(state.get("creep_noted", False))
 
 
 # ----------------------------------------------------------------------------------------

@@ -230,6 +230,10 @@ def test_failed_steps_are_retried_smaller_and_never_written(tmp_path):
     assert np.all(np.diff(accepted["t_s"]) > 0)        # each accepted step once, in order
     q = np.genfromtxt(tmp_path / "quantities.csv", delimiter=",", names=True)
     np.testing.assert_allclose(q["t_s"], [0.0, 0.01, 0.02], atol=1e-12)
+    # two Newton iterations allow only short steps from rest: its first dt took 200+
+    # attempts (steps ~dt/70), which the log says (once), and the run goes on
+    log = (tmp_path / "log.txt").read_text()
+    assert log.count("attempts since t = 0 s have advanced") == 1
 
 
 def test_a_run_that_cannot_converge_stops_and_says_where(tmp_path):

@@ -262,23 +262,32 @@ def _run_fixed_steps(st: Stepper, solves, end: float, attempts: int) -> int:
     return attempts
 
 
-def test_fixed_steps_that_keep_failing_far_below_dt_stop_as_a_time_step_collapse():
+def test_fixed_steps_that_keep_failing_far_below_dt_are_said_once_per_dt():
     """A run whose solves work only below dt/300 (each success doubles the step into the
-    next failure) would creep on at ~dt/400 until its wall-time limit: it stops once 200
-    attempts have not advanced one dt. An impact that needs dt/64 for a while does not."""
+    next failure) creeps on at ~dt/400 for as long as it is let: once 200 attempts have
+    not advanced one dt it is said, once for that dt. An impact that needs dt/64 for a
+    while is not."""
     dt = 0.01
     st = Stepper(StepperSettings(False, 2, dt, max_retries=6), 0.0, np.zeros(1), [1.0],
                  wrms(1e-3, 1e-6))
-    _run_fixed_steps(st, lambda t, h: not (0.1 < t < 0.13) or h <= dt / 64, 1.0, 10_000)
-    assert st.done(1.0)                                      # ~100 attempts a dt there
+    notes = []
+
+    def impact(t, h):
+        notes.append(st.creep_note())
+        return not (0.1 < t < 0.13) or h <= dt / 64
+    _run_fixed_steps(st, impact, 1.0, 10_000)
+    assert st.done(1.0) and not any(notes)                   # ~100 attempts a dt there
     st = Stepper(StepperSettings(False, 2, dt, max_retries=10), 0.0, np.zeros(1), [1.0],
                  wrms(1e-3, 1e-6))
-    with pytest.raises(StepFailure, match="time step collapse: 201 attempts since t = 0 s"):
-        _run_fixed_steps(st, lambda t, h: h <= dt / 300, 1.0, 10_000)
+    _run_fixed_steps(st, lambda t, h: h <= dt / 300, 1.0, 201)
+    note = st.creep_note()
+    assert note.startswith("note: 201 attempts since t = 0 s have advanced")
+    assert st.creep_note() is None                           # once
     again = Stepper(StepperSettings(False, 2, dt, max_retries=10), 0.0, np.zeros(1), [1.0],
                     wrms(1e-3, 1e-6))
     again.set_state(st.state())                               # a checkpoint keeps the count
-    assert (again.creep_mark, again.creep_attempts) == (st.creep_mark, st.creep_attempts)
+    assert (again.creep_mark, again.creep_attempts, again.creep_noted) \
+        == (st.creep_mark, st.creep_attempts, True)
 
 
 @pytest.mark.parametrize("adaptive_steps", [False, True])
