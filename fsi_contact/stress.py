@@ -550,8 +550,8 @@ class Result:
 # when it converges as dt falls: the same configuration at its three finest fixed steps all
 # finished and oscillating, the dominant frequency at each within DT_FREQUENCY of the
 # finest's, the amplitude within DT_AMPLITUDE. (A change that shrinks once is not enough:
-# the damped scene at 2x loads went 121, 131, 132.5 Hz at dt 1, 0.5, 0.25 ms, then 124 Hz
-# at 0.125 ms.) Chattering (a penalty bouncing, a step-size artefact) changes or vanishes
+# the damped scene at 2x loads went 120.6, 131.0, 132.4 Hz at dt 1, 0.5, 0.25 ms, then
+# 125.2 Hz at 0.125 ms.) Chattering (a penalty bouncing, a step-size artefact) changes or vanishes
 # with dt instead.
 DT_FREQUENCY = 0.05
 DT_AMPLITUDE = 0.25

@@ -134,12 +134,12 @@ def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False,
 def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
     """A frequency whose three finest steps agree within 5 % is the model's flutter; one
     whose change shrank once and then jumped again (the damped scene at 2x loads: 120.6,
-    131.0, 132.5, then 124.0 Hz at dt 0.125 ms), one that doubles with each halving of dt,
+    131.0, 132.4, then 125.2 Hz at dt 0.125 ms), one that doubles with each halving of dt,
     one whose finest dt failed, and adaptive cells (dt only a first step) are not."""
     converging = [_cell(0.01, 60.0, 0.05), _cell(0.002, 112.3, 0.10), _cell(0.001, 120.4),
                   _cell(0.0005, 123.8, 0.139), _cell(0.00025, 124.6, 0.135)]
     jumping = [_cell(dt, f, penalty=1e11) for dt, f in ((0.001, 120.6), (0.0005, 131.0),
-                                                        (0.00025, 132.5), (0.000125, 124.0))]
+                                                        (0.00025, 132.4), (0.000125, 125.2))]
     moving = [_cell(dt, f, penalty=1e12) for dt, f in ((0.002, 40.0), (0.001, 80.0),
                                                        (0.0005, 160.0))]
     failed = [_cell(0.001, 120.4, penalty=1e8), _cell(0.0005, 123.8, penalty=1e8),
@@ -162,7 +162,7 @@ def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
             "Hz at dt 1, 0.5, 0.25 ms) at dt=0.002, penalty=1e+09; dt=0.001, penalty=1e+09; "
             "dt=0.0005, penalty=1e+09; dt=0.00025, penalty=1e+09; not:") in line
     assert "dt=0.0005, penalty=1e+12 (oscillating at 160 Hz)" in line
-    assert "dt=0.000125, penalty=1e+11 (oscillating at 124 Hz)" in line
+    assert "dt=0.000125, penalty=1e+11 (oscillating at 125 Hz)" in line
     table = "\n".join(stress.study_table(study, results))
     assert table.count("(the model's oscillation, converged in dt)") == 4
     assert table.count("(chattering)") == 13    # the rest that finished (60 Hz: another mode)
@@ -185,7 +185,7 @@ def _done_cell(folder, f_hz):
 @pytest.mark.parametrize("frequencies, model", [
     ((120.4, 123.8, 124.6), True),                  # converges by dt/4: no finer step
     ((66.0, 73.0, 75.1, 75.5), True),               # by dt/8
-    ((111.6, 120.6, 131.0, 132.5, 124.0), False),   # the damped 2x loads: not by dt/16
+    ((111.6, 120.6, 131.0, 132.4, 125.2), False),   # the damped 2x loads: not by dt/16
     ((40.0, 80.0, 160.0, 320.0, 640.0), False)])    # never
 def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apart(
         tmp_path, frequencies, model):
