@@ -561,20 +561,22 @@ DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest
 def model_oscillations(results: list[Result]) -> None:
     """Set `model_oscillation` on every oscillating cell whose oscillation converges in dt
     (see DT_FREQUENCY): cells of any study whose resolved configs agree but for a fixed
-    time.dt are one dt sequence. Adaptive cells (dt only their first step) are left out."""
+    time.dt are one dt sequence; adaptive cells that agree but for time.rtol (and their
+    first step, time.dt) are one rtol sequence, the tolerance standing for the step."""
     groups: dict[str, dict[float, list[Result]]] = {}     # a shared folder: several
     for r in results:
         try:
             cfg = json.loads(r.cell.resolved)
             time_ = cfg["time"]
+            dt = float(time_.pop("dt"))
+            step = float(time_.pop("rtol")) if time_.get("adaptive") else dt
         except (AttributeError, TypeError, ValueError, KeyError):
             continue
-        if time_.get("adaptive"):
-            continue
-        dt = float(time_.pop("dt"))
-        groups.setdefault(json.dumps(cfg, sort_keys=True), {}).setdefault(dt, []).append(r)
-    for group in groups.values():
-        seq = [group[dt][0] for dt in sorted(group, reverse=True)]    # coarse to fine
+        groups.setdefault(json.dumps(cfg, sort_keys=True), {}).setdefault(step, []).append(r)
+    for key, group in groups.items():
+        adaptive = bool(json.loads(key)["time"].get("adaptive"))
+        steps = sorted(group, reverse=True)                         # coarse to fine
+        seq = [group[x][0] for x in steps]
         if len(seq) < 3:
             continue
         finest = seq[-3:]
@@ -587,10 +589,10 @@ def model_oscillations(results: list[Result]) -> None:
                    and abs(y - a[2]) <= DT_AMPLITUDE * max(y, a[2])
                    for x, y in zip(f[:2], a[:2], strict=True)):
             continue
-        dts = sorted(group, reverse=True)[-3:]
-        why = (f"{f[2]:.0f} Hz, converged in dt: "
-               + ", ".join(f"{x:.1f}" for x in f) + " Hz at dt "
-               + ", ".join(f"{1e3 * x:g}" for x in dts) + " ms")
+        at = (f"rtol {', '.join(f'{x:g}' for x in steps[-3:])}" if adaptive
+              else f"dt {', '.join(f'{1e3 * x:g}' for x in steps[-3:])} ms")
+        why = (f"{f[2]:.0f} Hz, converged in {at.split()[0]}: "
+               + ", ".join(f"{x:.1f}" for x in f) + f" Hz at {at}")
         for same in group.values():
             r = same[0]
             fr = r.metrics.get("f_dom_Hz", math.nan)
@@ -772,7 +774,8 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
              "of F over its last 2 s of contact. An oscillation is *the model's own* (a "
              "flutter of the equations, not chattering) when the same cell at its three "
-             f"finest fixed steps finished oscillating, with f_dom at each within "
+             "finest fixed steps (adaptive: its three finest rtol) finished oscillating, "
+             f"with f_dom at each within "
              f"{DT_FREQUENCY:.0%} of the finest's and the amplitude within "
              f"{DT_AMPLITUDE:.0%}; chattering changes or vanishes with dt instead. "
              "Slip: the largest tangential "

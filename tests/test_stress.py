@@ -120,12 +120,14 @@ def test_a_bouncing_contact_is_chattering():
     assert r.chattering and not r.safe
 
 
-def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False, hf=0.22):
+def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False, hf=0.22,
+          rtol=1e-3):
     """A fake cell result: its resolved config (only what grouping reads) and numbers."""
     resolved = json.dumps({"contact": {"penalty": penalty},
-                           "time": {"dt": dt, "adaptive": adaptive, "end": 10.0}})
+                           "time": {"dt": dt, "adaptive": adaptive, "end": 10.0,
+                                    "rtol": rtol}})
     cell = stress.Cell(0, (("time.dt", f"{dt:g}"), ("contact.penalty", f"{penalty:g}")), (),
-                       f"p{penalty:g}_dt{dt:g}", resolved)
+                       f"p{penalty:g}_dt{dt:g}_rtol{rtol:g}", resolved)
     return stress.Result(cell, stress.Verdict(status, "", "", 1.0),
                          {"hf": hf, "open_fraction": 0.0, "f_dom_Hz": f,
                           "amplitude": amplitude})
@@ -166,6 +168,22 @@ def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
     table = "\n".join(stress.study_table(study, results))
     assert table.count("(the model's oscillation, converged in dt)") == 4
     assert table.count("(chattering)") == 13    # the rest that finished (60 Hz: another mode)
+
+
+def test_adaptive_cells_that_differ_in_rtol_are_a_sequence_as_fixed_dts_are():
+    """The damped scene at 2x loads, adaptive: 125.0 and 125.2 Hz at rtol 1e-3 and 1e-4 (the
+    fixed steps' converged 125.2-125.6 Hz); a third, coarser rtol that agrees makes it the
+    model's, one that does not (or a step sequence at one rtol) does not."""
+    rtols = [_cell(0.001, f, adaptive=True, rtol=rtol)
+             for rtol, f in ((1e-2, 123.0), (1e-3, 125.0), (1e-4, 125.2))]
+    far = [_cell(0.001, f, adaptive=True, rtol=rtol, penalty=1e10)
+           for rtol, f in ((1e-2, 110.0), (1e-3, 125.0), (1e-4, 125.2))]
+    first_steps = [_cell(dt, f, adaptive=True, penalty=1e11)       # one rtol: no sequence
+                   for dt, f in ((0.002, 125.0), (0.001, 125.1), (0.0005, 125.2))]
+    stress.model_oscillations(rtols + far + first_steps)
+    assert all(r.model_oscillation == "125 Hz, converged in rtol: 123.0, 125.0, 125.2 Hz at "
+               "rtol 0.01, 0.001, 0.0001" for r in rtols)
+    assert not any(r.model_oscillation for r in far + first_steps)
 
 
 def _done_cell(folder, f_hz):
