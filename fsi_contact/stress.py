@@ -644,7 +644,9 @@ def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
         wall = f"{r.verdict.wall_s:.1f}" if math.isfinite(r.verdict.wall_s) else "-"
         status = r.verdict.status
         if r.verdict.status == "finished" and r.chattering:
-            status += (" (the model's oscillation, converged in dt)"
+            # "f Hz, converged in dt: ..." -> "converged in dt" (or rtol)
+            status += (f" (the model's oscillation, "
+                       f"{r.model_oscillation.split(', ', 1)[1].split(':')[0]})"
                        if r.model_oscillation else " (chattering)")
         lines.append("| " + " | ".join([*values, status, r.verdict.why or "", wall,
                                         *(_cell_text(r, k, fmt, scale)

@@ -171,19 +171,21 @@ def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
 
 
 def test_adaptive_cells_that_differ_in_rtol_are_a_sequence_as_fixed_dts_are():
-    """The damped scene at 2x loads, adaptive: 125.0 and 125.2 Hz at rtol 1e-3 and 1e-4 (the
-    fixed steps' converged 125.2-125.6 Hz); a third, coarser rtol that agrees makes it the
-    model's, one that does not (or a step sequence at one rtol) does not."""
+    """The damped scene at 2x loads, adaptive: 124.4, 125.0, 125.2 Hz at rtol 1e-2, 1e-3,
+    1e-4 (the fixed steps' converged 125.2-125.6 Hz) is the model's flutter; a coarsest rtol
+    far off, or a sequence of first steps at one rtol, is not."""
     rtols = [_cell(0.001, f, adaptive=True, rtol=rtol)
-             for rtol, f in ((1e-2, 123.0), (1e-3, 125.0), (1e-4, 125.2))]
+             for rtol, f in ((1e-2, 124.4), (1e-3, 125.0), (1e-4, 125.2))]
     far = [_cell(0.001, f, adaptive=True, rtol=rtol, penalty=1e10)
            for rtol, f in ((1e-2, 110.0), (1e-3, 125.0), (1e-4, 125.2))]
     first_steps = [_cell(dt, f, adaptive=True, penalty=1e11)       # one rtol: no sequence
                    for dt, f in ((0.002, 125.0), (0.001, 125.1), (0.0005, 125.2))]
     stress.model_oscillations(rtols + far + first_steps)
-    assert all(r.model_oscillation == "125 Hz, converged in rtol: 123.0, 125.0, 125.2 Hz at "
+    assert all(r.model_oscillation == "125 Hz, converged in rtol: 124.4, 125.0, 125.2 Hz at "
                "rtol 0.01, 0.001, 0.0001" for r in rtols)
     assert not any(r.model_oscillation for r in far + first_steps)
+    table = "\n".join(stress.study_table([stress.Sweep("time.dt", ("0.001",))], rtols))
+    assert table.count("finished (the model's oscillation, converged in rtol)") == 3
 
 
 def _done_cell(folder, f_hz):
