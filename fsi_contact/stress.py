@@ -188,11 +188,13 @@ def dt_check_cells(case: Path, cells: list[Cell], results: list[Result], study: 
         if r.verdict.status == "finished" and r.chattering and not r.model_oscillation \
                 and not json.loads(r.cell.resolved)["time"]["adaptive"]:
             picked.setdefault(r.cell.name, r)
-    extra = []
+    extra: list[Cell] = []
     for name, r in picked.items():
         at = Cell(study, ((DT_CHECK_KEY, name), ("time.dt", _dt_label(0))),
                   r.cell.overrides, name, r.cell.resolved)
-        extra += [at, *(_dt_check_cell(case, cells, at, study, k) for k in (1, 2))]
+        extra.append(at)
+        for k in (1, 2):        # against the cells so far: one folder per configuration
+            extra.append(_dt_check_cell(case, [*cells, *extra], at, study, k))
     sweeps = [Sweep(DT_CHECK_KEY, tuple(picked)),
               Sweep("time.dt", tuple(_dt_label(k) for k in range(3)))]
     return sweeps, extra
@@ -551,8 +553,8 @@ class Result:
 # finished and oscillating, the dominant frequency at each within DT_FREQUENCY of the
 # finest's, the amplitude within DT_AMPLITUDE. (A change that shrinks once is not enough:
 # the damped scene at 2x loads went 120.6, 131.0, 132.4 Hz at dt 1, 0.5, 0.25 ms, then
-# 125.2 Hz at 0.125 ms.) Chattering (a penalty bouncing, a step-size artefact) changes or vanishes
-# with dt instead.
+# 125.2 Hz at 0.125 ms.) Chattering (a penalty bouncing, a step-size artefact) changes or
+# vanishes with dt instead.
 DT_FREQUENCY = 0.05
 DT_AMPLITUDE = 0.25
 DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest: the same one
@@ -644,9 +646,8 @@ def study_table(study: list[Sweep], results: list[Result]) -> list[str]:
         wall = f"{r.verdict.wall_s:.1f}" if math.isfinite(r.verdict.wall_s) else "-"
         status = r.verdict.status
         if r.verdict.status == "finished" and r.chattering:
-            # "f Hz, converged in dt: ..." -> "converged in dt" (or rtol)
-            status += (f" (the model's oscillation, "
-                       f"{r.model_oscillation.split(', ', 1)[1].split(':')[0]})"
+            within = "rtol" if "converged in rtol" in r.model_oscillation else "dt"
+            status += (f" (the model's oscillation, converged in {within})"
                        if r.model_oscillation else " (chattering)")
         lines.append("| " + " | ".join([*values, status, r.verdict.why or "", wall,
                                         *(_cell_text(r, k, fmt, scale)

@@ -202,6 +202,22 @@ def _done_cell(folder, f_hz):
                                                       wall_s=1.0)))
 
 
+def test_dt_check_runs_each_configuration_once():
+    """Two oscillating cells of one configuration at dt 2 and 1 ms: the first one's dt/4 is
+    the second one's dt/2, one folder (before a fix, two folders ran the same 0.5 ms)."""
+    case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false"]
+    cells = stress.build_grid(case, [[stress.Sweep("time.dt", ("0.002", "0.001"))]], base)
+    oscillating = {"hf": 0.07, "open_fraction": 0.0, "f_dom_Hz": 112.3, "amplitude": 0.1}
+    _, extra = stress.dt_check_cells(case, cells, [
+        stress.Result(c, stress.Verdict("finished", "", "", 1.0), oscillating)
+        for c in cells], 1)
+    folders = {json.loads(c.resolved)["time"]["dt"]: c.name for c in extra}
+    assert len(extra) == 6 and len({c.name for c in extra}) == 4      # 2, 1, 0.5, 0.25 ms
+    assert sorted(folders) == [0.00025, 0.0005, 0.001, 0.002]
+    assert [c.name for c in extra if json.loads(c.resolved)["time"]["dt"] == 0.0005] \
+        == [folders[0.0005]] * 2
+
+
 @pytest.mark.parametrize("frequencies, model", [
     ((120.4, 123.8, 124.6), True),                  # converges by dt/4: no finer step
     ((66.0, 73.0, 75.1, 75.5), True),               # by dt/8
