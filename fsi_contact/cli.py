@@ -92,8 +92,9 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--dt-check", action="store_true",
                     help="run each finished fixed-step cell whose contact force oscillates "
                          "again at dt/2 and dt/4, then at dt/8 and dt/16 (each up to 2 and "
-                         "4 x --limit) while it has not converged: an oscillation that "
-                         "converges in dt is the model's own, not chattering")
+                         "4 x --limit) while it has not converged, then with adaptive "
+                         "steps at rtol 1e-2, 1e-3, 1e-4 (4 x --limit): an oscillation "
+                         "that converges in dt or rtol is the model's own, not chattering")
     sp.add_argument("-o", "--output", metavar="OUTDIR", required=True,
                     help="the map's folder: stress.md, stress.csv, heat maps, cells/")
     sp = sub.add_parser("bench", help="benchmarks against published values (slow)")

@@ -213,24 +213,57 @@ def _dt_check_cell(case: Path, cells: list[Cell], at_dt: Cell, study: int,
                 folder, finer)
 
 
-def dt_check_deeper(case: Path, cells: list[Cell], results: list[Result], study: int,
-                    halvings: int) -> list[Cell]:
-    """The dt check's next step dt / 2^halvings for each of its cells whose steps so far
-    all finished oscillating without converging (results: model_oscillations applied)."""
+def _still_oscillating(results: list[Result], study: int, have: str, lacking: str
+                       ) -> list[Cell]:
+    """The dt check's cells (each at its own dt) that have the step `have` and not yet
+    `lacking`, whose steps so far all finished oscillating without converging."""
     by_cell: dict[str, list[Result]] = {}
     for r in results:
         if r.cell.study == study:
             by_cell.setdefault(dict(r.cell.values)[DT_CHECK_KEY], []).append(r)
-    deeper = []
+    found = []
     for rs in by_cell.values():
         steps = {dict(r.cell.values)["time.dt"]: r for r in rs}
-        if _dt_label(halvings - 1) not in steps or _dt_label(halvings) in steps:
-            continue
-        if all(r.verdict.status == "finished" and r.chattering and not r.model_oscillation
-               for r in rs):
-            deeper.append(_dt_check_cell(case, cells, steps[_dt_label(0)].cell, study,
-                                         halvings))
-    return deeper
+        if have in steps and lacking not in steps and all(
+                r.verdict.status == "finished" and r.chattering and not r.model_oscillation
+                for r in rs):
+            found.append(steps[_dt_label(0)].cell)
+    return found
+
+
+def dt_check_deeper(case: Path, cells: list[Cell], results: list[Result], study: int,
+                    halvings: int) -> list[Cell]:
+    """The dt check's next step dt / 2^halvings for each of its cells whose steps so far
+    all finished oscillating without converging (results: model_oscillations applied)."""
+    return [_dt_check_cell(case, cells, at, study, halvings) for at in _still_oscillating(
+        results, study, _dt_label(halvings - 1), _dt_label(halvings))]
+
+
+RTOL_CHECK = ("1e-2", "1e-3", "1e-4")   # after dt/16: adaptive steps, error-controlled
+
+
+def _rtol_label(rtol: str) -> str:
+    return f"rtol {rtol}"
+
+
+def dt_check_rtol(case: Path, cells: list[Cell], results: list[Result], study: int
+                  ) -> list[Cell]:
+    """After dt/16, each checked cell whose fixed steps all still oscillate without
+    converging, with adaptive steps at each rtol of RTOL_CHECK (its dt the first step):
+    a flutter that fixed steps resolve only below dt/16 (the damped 2x loads: 0.5 and
+    0.25 ms settle on a faster, larger flutter; 0.125 and 0.0625 ms and rtol 1e-3 and 1e-4
+    agree) converges in rtol. A step the grid already has shares that cell's folder."""
+    extra = []
+    for at in _still_oscillating(results, study, _dt_label(DT_CHECK_HALVINGS),
+                                 _rtol_label(RTOL_CHECK[0])):
+        for rtol in RTOL_CHECK:
+            sets = (*at.overrides, "time.adaptive=true", f"time.rtol={rtol}")
+            resolved = _resolved(config.load(case, list(sets)))
+            folder = {c.resolved: c.name for c in [*cells, *extra]}.get(
+                resolved, f"{at.name}__adaptive_rtol-{rtol}")
+            extra.append(Cell(study, ((DT_CHECK_KEY, at.name), ("time.dt", _rtol_label(rtol))),
+                              sets, folder, resolved))
+    return extra
 
 
 def default_studies(case: Path, base_overrides: list[str]) -> list[list[Sweep]]:
@@ -560,48 +593,61 @@ DT_AMPLITUDE = 0.25
 DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest: the same one
 
 
+def _converged(steps: list[float], group: dict[float, list[Result]], adaptive: bool
+               ) -> tuple[float, str] | None:
+    """The frequency and the why of a sequence (steps coarse to fine) whose three finest
+    all finished oscillating at one frequency and amplitude (DT_FREQUENCY), else None."""
+    if len(steps) < 3:
+        return None
+    finest = [group[x][0] for x in steps[-3:]]
+    f = [r.metrics.get("f_dom_Hz", math.nan) for r in finest]
+    a = [r.metrics.get("amplitude", math.nan) for r in finest]
+    if not all(r.verdict.status == "finished" and r.chattering for r in finest) \
+            or not all(math.isfinite(x) for x in f + a):
+        return None
+    if not all(abs(x - f[2]) <= DT_FREQUENCY * f[2]
+               and abs(y - a[2]) <= DT_AMPLITUDE * max(y, a[2])
+               for x, y in zip(f[:2], a[:2], strict=True)):
+        return None
+    at = (f"rtol {', '.join(f'{x:g}' for x in steps[-3:])}" if adaptive
+          else f"dt {', '.join(f'{1e3 * x:g}' for x in steps[-3:])} ms")
+    return f[2], (f"{f[2]:.0f} Hz, converged in {at.split()[0]}: "
+                  + ", ".join(f"{x:.1f}" for x in f) + f" Hz at {at}")
+
+
 def model_oscillations(results: list[Result]) -> None:
     """Set `model_oscillation` on every oscillating cell whose oscillation converges in dt
     (see DT_FREQUENCY): cells of any study whose resolved configs agree but for a fixed
     time.dt are one dt sequence; adaptive cells that agree but for time.rtol (and their
-    first step, time.dt) are one rtol sequence, the tolerance standing for the step."""
-    groups: dict[str, dict[float, list[Result]]] = {}     # a shared folder: several
-    for r in results:
+    first step, time.dt) are one rtol sequence, the tolerance standing for the step. A
+    configuration's fixed and adaptive cells go together: when either sequence converges,
+    every oscillating cell of both at that frequency (within DT_SAME_MODE) is the model's
+    (the damped 2x loads: fixed steps of 2-0.125 ms do not converge, rtol 1e-2-1e-4 do)."""
+    groups: dict[str, tuple[dict[float, list[Result]], dict[float, list[Result]]]] = {}
+    for r in results:            # a shared folder: several results at one step
         try:
             cfg = json.loads(r.cell.resolved)
             time_ = cfg["time"]
-            dt = float(time_.pop("dt"))
-            step = float(time_.pop("rtol")) if time_.get("adaptive") else dt
+            dt, rtol = float(time_.pop("dt")), float(time_.pop("rtol"))
+            adaptive = bool(time_.pop("adaptive"))
         except (AttributeError, TypeError, ValueError, KeyError):
             continue
-        groups.setdefault(json.dumps(cfg, sort_keys=True), {}).setdefault(step, []).append(r)
-    for key, group in groups.items():
-        adaptive = bool(json.loads(key)["time"].get("adaptive"))
-        steps = sorted(group, reverse=True)                         # coarse to fine
-        seq = [group[x][0] for x in steps]
-        if len(seq) < 3:
-            continue
-        finest = seq[-3:]
-        f = [r.metrics.get("f_dom_Hz", math.nan) for r in finest]
-        a = [r.metrics.get("amplitude", math.nan) for r in finest]
-        if not all(r.verdict.status == "finished" and r.chattering for r in finest) \
-                or not all(math.isfinite(x) for x in f + a):
-            continue
-        if not all(abs(x - f[2]) <= DT_FREQUENCY * f[2]
-                   and abs(y - a[2]) <= DT_AMPLITUDE * max(y, a[2])
-                   for x, y in zip(f[:2], a[:2], strict=True)):
-            continue
-        at = (f"rtol {', '.join(f'{x:g}' for x in steps[-3:])}" if adaptive
-              else f"dt {', '.join(f'{1e3 * x:g}' for x in steps[-3:])} ms")
-        why = (f"{f[2]:.0f} Hz, converged in {at.split()[0]}: "
-               + ", ".join(f"{x:.1f}" for x in f) + f" Hz at {at}")
-        for same in group.values():
-            r = same[0]
-            fr = r.metrics.get("f_dom_Hz", math.nan)
-            if r.verdict.status == "finished" and r.chattering \
-                    and abs(fr - f[2]) <= DT_SAME_MODE * f[2]:
-                for copy in same:
-                    copy.model_oscillation = why
+        fixed, tolerances = groups.setdefault(json.dumps(cfg, sort_keys=True), ({}, {}))
+        (tolerances if adaptive else fixed).setdefault(rtol if adaptive else dt,
+                                                       []).append(r)
+    for fixed, tolerances in groups.values():
+        for group, adaptive in ((fixed, False), (tolerances, True)):
+            found = _converged(sorted(group, reverse=True), group, adaptive)   # coarse first
+            if found is None:
+                continue
+            f, why = found
+            for same in (*fixed.values(), *tolerances.values()):
+                r = same[0]
+                fr = r.metrics.get("f_dom_Hz", math.nan)
+                if r.verdict.status == "finished" and r.chattering \
+                        and abs(fr - f) <= DT_SAME_MODE * f and not r.model_oscillation:
+                    for copy in same:
+                        copy.model_oscillation = why
 
 
 def collect(out: Path, cells: list[Cell]) -> list[Result]:
@@ -857,8 +903,9 @@ def _dt_check_on(case: Path, out: Path, cells: list[Cell], check: list[Sweep], s
                  jobs: int, limit_s: float, launcher, rerun: bool, say) -> None:
     """--dt-check after dt/2 and dt/4: dt/8, then dt/16, for the checked cells whose
     oscillation has not converged yet (a cell at dt/2^k may run 2^(k-2) times the limit:
-    it has that many more steps). Adds them to `cells` (before they run, so that a stop
-    still reports them) and their steps to `check`."""
+    it has that many more steps), then adaptive steps at RTOL_CHECK (each as long as
+    dt/16). Adds them to `cells` (before they run, so that a stop still reports them) and
+    their steps to `check`."""
     for k in range(3, DT_CHECK_HALVINGS + 1):
         more = dt_check_deeper(case, cells, collect(out, cells), study, k)
         if not more:
@@ -868,6 +915,15 @@ def _dt_check_on(case: Path, out: Path, cells: list[Cell], check: list[Sweep], s
         say(f"stress: --dt-check: {len(more)} oscillations not converged in dt: again at "
             f"{_dt_label(k)}, each up to {2**(k - 2)} x the limit")
         run_cells(case, out, more, jobs, limit_s * 2**(k - 2), launcher, rerun, say)
+    more = dt_check_rtol(case, cells, collect(out, cells), study)
+    if more:
+        check[1] = Sweep("time.dt", (*check[1].values, *map(_rtol_label, RTOL_CHECK)))
+        cells.extend(more)
+        limit = limit_s * 2**(DT_CHECK_HALVINGS - 2)
+        say(f"stress: --dt-check: {len(more) // len(RTOL_CHECK)} oscillations not converged "
+            f"by {_dt_label(DT_CHECK_HALVINGS)}: again with adaptive steps at rtol "
+            f"{', '.join(RTOL_CHECK)}, each up to {limit:g} s")
+        run_cells(case, out, more, jobs, limit, launcher, rerun, say)
 
 
 @contextlib.contextmanager

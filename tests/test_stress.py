@@ -172,18 +172,22 @@ def test_an_oscillation_that_converges_in_dt_is_the_models_own_not_chattering():
 
 def test_adaptive_cells_that_differ_in_rtol_are_a_sequence_as_fixed_dts_are():
     """The damped scene at 2x loads, adaptive: 124.4, 125.0, 125.2 Hz at rtol 1e-2, 1e-3,
-    1e-4 (the fixed steps' converged 125.2-125.6 Hz) is the model's flutter; a coarsest rtol
-    far off, or a sequence of first steps at one rtol, is not."""
+    1e-4 (the fixed steps' converged 125.2-125.6 Hz) is the model's flutter, and so are the
+    same configuration's fixed-step cells near 125 Hz (their own sequence does not
+    converge by 0.125 ms), not one at another frequency; a coarsest rtol far off, or a
+    sequence of first steps at one rtol, is not."""
     rtols = [_cell(0.001, f, adaptive=True, rtol=rtol)
              for rtol, f in ((1e-2, 124.4), (1e-3, 125.0), (1e-4, 125.2))]
     far = [_cell(0.001, f, adaptive=True, rtol=rtol, penalty=1e10)
            for rtol, f in ((1e-2, 110.0), (1e-3, 125.0), (1e-4, 125.2))]
     first_steps = [_cell(dt, f, adaptive=True, penalty=1e11)       # one rtol: no sequence
                    for dt, f in ((0.002, 125.0), (0.001, 125.1), (0.0005, 125.2))]
-    stress.model_oscillations(rtols + far + first_steps)
+    fixed = [_cell(dt, f, rtol=1e-2) for dt, f in (   # the same configuration's fixed steps
+        (0.01, 60.0), (0.002, 111.6), (0.0005, 131.0), (0.00025, 132.4), (0.000125, 125.2))]
+    stress.model_oscillations(rtols + far + first_steps + fixed)
     assert all(r.model_oscillation == "125 Hz, converged in rtol: 124.4, 125.0, 125.2 Hz at "
-               "rtol 0.01, 0.001, 0.0001" for r in rtols)
-    assert not any(r.model_oscillation for r in far + first_steps)
+               "rtol 0.01, 0.001, 0.0001" for r in rtols + fixed[1:])
+    assert not any(r.model_oscillation for r in far + first_steps + fixed[:1])
     table = "\n".join(stress.study_table([stress.Sweep("time.dt", ("0.001",))], rtols))
     assert table.count("finished (the model's oscillation, converged in rtol)") == 3
 
@@ -218,16 +222,19 @@ def test_dt_check_runs_each_configuration_once():
         == [folders[0.0005]] * 2
 
 
-@pytest.mark.parametrize("frequencies, model", [
-    ((120.4, 123.8, 124.6), True),                  # converges by dt/4: no finer step
-    ((66.0, 73.0, 75.1, 75.5), True),               # by dt/8
-    ((111.6, 120.6, 131.0, 132.4, 125.2), False),   # the damped 2x loads: not by dt/16
-    ((40.0, 80.0, 160.0, 320.0, 640.0), False)])    # never
+@pytest.mark.parametrize("frequencies, rtol_frequencies, model", [
+    ((120.4, 123.8, 124.6), (), "dt"),              # converges by dt/4: no finer step
+    ((66.0, 73.0, 75.1, 75.5), (), "dt"),           # by dt/8
+    ((111.6, 120.6, 131.0, 132.4, 125.2), (124.4, 125.0, 125.2), "rtol"),  # the damped 2x
+    ((111.6, 120.6, 131.0, 132.4, 125.2), (110.0, 125.0, 125.2), ""),  # rtol 1e-2 far off
+    ((40.0, 80.0, 160.0, 320.0, 640.0), (60.0, 200.0, 500.0), "")])    # never
 def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apart(
-        tmp_path, frequencies, model):
+        tmp_path, frequencies, rtol_frequencies, model):
     """--dt-check adds each oscillating fixed-step cell at dt/2 and dt/4, then at dt/8 and
-    dt/16 while its oscillation has not converged (cells found done here, so nothing runs),
-    and the report says which oscillation converges in dt."""
+    dt/16 while its oscillation has not converged, then with adaptive steps at rtol 1e-2,
+    1e-3, 1e-4 (cells found done here, so nothing runs), and the report says which
+    oscillation converges in dt or in rtol (then the fixed steps' cells near its frequency
+    are the model's too: the damped 2x loads' 112 Hz at dt 2 ms is 125 Hz under-resolved)."""
     case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false", "time.dt=0.002"]
     cells = stress.build_grid(case, [[stress.Sweep("contact.penalty", ("1e9",))]], base)
     study, extra = stress.dt_check_cells(case, cells, [
@@ -239,6 +246,8 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
     names = [*(c.name for c in extra), "baseline__dt-0.00025", "baseline__dt-0.000125"]
     for name, f in zip(names, frequencies, strict=False):
         _done_cell(tmp_path / "cells" / name, f)
+    for rtol, f in zip(stress.RTOL_CHECK, rtol_frequencies, strict=False):
+        _done_cell(tmp_path / "cells" / f"baseline__adaptive_rtol-{rtol}", f)
     lines = []
     md = stress.stress(case, tmp_path, ["contact.penalty=1e9"], base, 1, 60.0, 1, False,
                        "test", say=lines.append, dt_check=True)
@@ -247,15 +256,22 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
     assert "stress: 3 cells, 3 already done, 0 to run" in said   # the check's
     assert ("again at dt/8, each up to 2 x the limit" in said) == (len(frequencies) > 3)
     assert ("again at dt/16, each up to 4 x the limit" in said) == (len(frequencies) > 4)
+    assert ("not converged by dt/16: again with adaptive steps at rtol 1e-2, 1e-3, 1e-4, "
+            "each up to 240 s" in said) == bool(rtol_frequencies)
     assert "to run" not in said.replace("0 to run", "")         # every step found done
     text = md.read_text()
     assert "## 2. dt check of x time.dt" in text
-    converged = round(frequencies[-1])
-    assert (f"with the model's own oscillation ({converged} Hz, converged in dt" in text) \
-        == model
+    converged = round((rtol_frequencies or frequencies)[-1])
+    assert (f"with the model's own oscillation ({converged} Hz, converged in {model}:"
+            in text) == bool(model)
     assert (f"(oscillating at {converged} Hz)" in text) == (not model)
+    if model == "rtol":     # all of the map's cells at the flutter, fixed and adaptive
+        assert "- contact.penalty: safe at no value; with the model's own oscillation " \
+            "(125 Hz, converged in rtol: 124.4, 125.0, 125.2 Hz at rtol 0.01, 0.001, " \
+            "0.0001) at 1e9\n" in text
+        assert "dt check of=baseline, dt=dt; " in text and "(oscillating" not in text
     rows = list(csv.DictReader(open(tmp_path / "stress.csv", newline="")))
-    assert sum(r["study"] == "2" for r in rows) == len(frequencies)
+    assert sum(r["study"] == "2" for r in rows) == len(frequencies) + len(rtol_frequencies)
 
 
 def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):
