@@ -341,8 +341,13 @@ class ContactCoupling:
                 "contact_pressure_min_Pa": float(reported.min()),
                 "contact_length_m": total(self.length_form),
                 "gap_min_m": float(gaps.min()),
-                "contact_force_N_per_m": _floor(total(self.normal_force_form)),
+                "contact_force_N_per_m": self.force(),
                 "contact_slip_max_m": self.slip_max(pressures)}
+
+    def force(self) -> float:
+        """The normal contact force (N/m), summed over both sides' contact boundaries."""
+        return _floor(self.problem.comm.allreduce(fem.assemble_scalar(self.normal_force_form),
+                                                  op=MPI.SUM))
 
     SLIP_LOADED = 0.01     # slip is looked at where the pressure is >= this x its maximum
 

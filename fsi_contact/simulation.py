@@ -98,7 +98,7 @@ class Simulation:
                 "error_field", "newton_iterations", "jacobians", "residual",
                 *SECONDS_COLUMNS, "seconds_other"]
         if self.problem.contact is not None:       # per step: when contact starts
-            cols += ["contact_pressure_max_Pa", "gap_min_m"]
+            cols += ["contact_pressure_max_Pa", "gap_min_m", "contact_force_N_per_m"]
         if self.sm.physics.mesh_motion:            # per step: how close the mesh is to folding
             cols += ["mesh_jacobian_min"]
         from .energy import COLUMNS as ENERGY_COLUMNS
@@ -229,6 +229,7 @@ class Simulation:
                 self.log(f"done: {self.steps} steps to t = {self.t:.6g} s in {wall:.1f} s "
                          f"({self.newton} Newton iterations, {self.rejected} rejected or "
                          "retried attempts)")
+                flutter = self._flutter_check()
             except Interrupted as e:
                 raise Interrupted(control.stopped("interrupted", f"{e}; outputs up to then "
                                                   "are kept"), e.exit_status) from None
@@ -255,8 +256,29 @@ class Simulation:
         summary = RunSummary(self.steps, self.t, wall, self.problem.timers.jit,
                              self.problem.W.dofmap.index_map.size_global, self.newton,
                              self.last_quantities, self.rejected, self.seconds_setup)
-        control.summary("completed", extra=summary.__dict__)
+        control.summary("completed", extra=summary.__dict__
+                        | ({"flutter": flutter} if flutter else {}))
         return summary
+
+    def _flutter_check(self) -> dict | None:
+        """At the end of a transient run with contact (rank 0): the contact force's own
+        oscillation from solver.csv (every accepted step, also before a restart), and a
+        note when the steps do not resolve it in time (oscillation.resolution_note)."""
+        if not (self.problem.transient and self.problem.contact is not None
+                and self.solver_table and self.comm.rank == 0):
+            return None
+        from .oscillation import resolution_note
+        from .workprecision import read_table
+
+        rows = read_table(self.solver_table.path)
+        if "contact_force_N_per_m" not in rows:
+            return None
+        ok = (rows["accepted"] == 1) & np.isfinite(rows["contact_force_N_per_m"])
+        found = resolution_note(rows["t_s"][ok], rows["contact_force_N_per_m"][ok],
+                                rows["dt_s"][ok], rows["order"][ok], self.cfg.time.adaptive)
+        if found and found["note"]:
+            self.log(found["note"])
+        return found
 
     def _stepper_settings(self) -> StepperSettings:
         tc = self.cfg.time
@@ -563,9 +585,11 @@ class Simulation:
                 nodal = self.problem.contact.nodal_gap_and_pressure()
                 row["contact_pressure_max_Pa"] = _report(max(p.max() for _, p in nodal))
                 row["gap_min_m"] = min(g.min() for g, _ in nodal)
+                row["contact_force_N_per_m"] = self.problem.contact.force()
                 self._check_penetration(trial.t, -row["gap_min_m"])
             else:
                 row["contact_pressure_max_Pa"] = row["gap_min_m"] = math.nan
+                row["contact_force_N_per_m"] = math.nan
         if self.sm.physics.mesh_motion:
             row["mesh_jacobian_min"] = self.last_jacobian if accepted else math.nan
         if self.energy.active:

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config
+from .oscillation import contact_history
 from .workprecision import STOP_GRACE_S, Stopped, child_environment, read_table
 
 # ------------------------------------------------------------------------- the grid
@@ -250,9 +251,10 @@ def dt_check_rtol(case: Path, cells: list[Cell], results: list[Result], study: i
                   ) -> list[Cell]:
     """After dt/16, each checked cell whose fixed steps all still oscillate without
     converging, with adaptive steps at each rtol of RTOL_CHECK (its dt the first step):
-    a flutter that fixed steps resolve only below dt/16 (the damped 2x loads: 0.5 and
-    0.25 ms settle on a faster, larger flutter; 0.125 and 0.0625 ms and rtol 1e-3 and 1e-4
-    agree) converges in rtol. A step the grid already has shares that cell's folder."""
+    the error control resolves a flutter at a cost fixed steps reach only below dt/16 (the
+    damped 1x gap 1 mm converges by dt/8; the 2x loads by neither: two coexisting flutters,
+    docs/stress/damped_load2_branches.md). A step the grid already has shares that cell's
+    folder."""
     extra = []
     for at in _still_oscillating(results, study, _dt_label(DT_CHECK_HALVINGS),
                                  _rtol_label(RTOL_CHECK[0])):
@@ -428,60 +430,6 @@ def run_cells(case: Path, out: Path, cells: list[Cell], jobs: int, limit_s: floa
 
 # ------------------------------------------------------------------------- analysis
 
-HF_WINDOW_S = 0.05        # the contact force's "smooth part": a running mean over 50 ms,
-                          # so "high frequency" is above ~20 Hz (the flutter is 100-120 Hz)
-OSCILLATION_S = 2.0       # the dominant oscillation: over the last 2 s of contact
-
-
-def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
-    """Chattering and oscillation of the contact force F(t) (N/m, at every step):
-    - open_fraction: steps after the first contact with F = 0 (bouncing);
-    - hf: rms of F minus its 50-ms running mean, over the mean of F, after the first contact;
-    - reversals_per_s: sign changes of dF/dt per second of contact (a ramp: ~0);
-    - f_dom_Hz, amplitude: the largest spectral peak of F (trend removed) over the last 2 s
-      of contact, and its amplitude over the mean of F there.
-    NaN where the contact never closes or the sampling cannot tell."""
-    out = dict(onset_s=math.nan, open_fraction=math.nan, hf=math.nan,
-               reversals_per_s=math.nan, f_dom_Hz=math.nan, amplitude=math.nan)
-    on = force > 0
-    if t.size < 3 or not on.any():
-        return out
-    i0 = int(np.argmax(on))
-    t, force = t[i0:], force[i0:]
-    out["onset_s"] = float(t[0])
-    out["open_fraction"] = float(np.mean(force <= 0))
-    duration = t[-1] - t[0]
-    if duration <= 0 or t.size < 5:
-        return out
-    slope = np.sign(np.diff(force))
-    slope = slope[slope != 0]
-    out["reversals_per_s"] = float(np.count_nonzero(np.diff(slope)) / duration)
-    dt = min(float(np.median(np.diff(t))), HF_WINDOW_S / 5)
-    tu = np.arange(t[0], t[-1], dt)
-    fu = np.interp(tu, t, force)
-    mean = float(np.mean(fu))
-    width = max(int(round(HF_WINDOW_S / dt)), 1)
-    if fu.size > 2 * width and mean > 0:
-        smooth = np.convolve(fu, np.ones(width) / width, mode="valid")
-        lead = (width - 1) // 2
-        rest = fu[lead:lead + smooth.size] - smooth
-        out["hf"] = float(np.sqrt(np.mean(rest**2)) / mean)
-    last = tu >= tu[-1] - min(OSCILLATION_S, duration / 2)
-    tl, fl = tu[last], fu[last]
-    if tl.size >= 16 and np.mean(fl) > 0:
-        trend = np.polyval(np.polyfit(tl - tl[0], fl, 2), tl - tl[0])
-        window = np.hanning(tl.size)
-        padded = 8 * tl.size              # zero-padded: a peak between bins loses < 1 %
-        spectrum = np.abs(np.fft.rfft((fl - trend) * window, padded))
-        freq = np.fft.rfftfreq(padded, dt)
-        band = freq >= 2.0 / (tl[-1] - tl[0])          # at least two periods in the window
-        if band.any():
-            k = int(np.argmax(np.where(band, spectrum, -1.0)))
-            out["f_dom_Hz"] = float(freq[k])
-            out["amplitude"] = float(2 * spectrum[k] / window.sum() / np.mean(fl))
-    return out
-
-
 def energy_balance(t, energy, power, step_error) -> dict[str, float]:
     """The run's energy balance (energy.py): the largest step error after the start (its
     first 5 % of steps, where a long step meets an impulsive start, left out) and the
@@ -622,7 +570,7 @@ def model_oscillations(results: list[Result]) -> None:
     first step, time.dt) are one rtol sequence, the tolerance standing for the step. A
     configuration's fixed and adaptive cells go together: when either sequence converges,
     every oscillating cell of both at that frequency (within DT_SAME_MODE) is the model's
-    (the damped 2x loads: fixed steps of 2-0.125 ms do not converge, rtol 1e-2-1e-4 do)."""
+    (fixed steps too long for a flutter give it too low, but it is the same one)."""
     groups: dict[str, tuple[dict[float, list[Result]], dict[float, list[Result]]]] = {}
     for r in results:            # a shared folder: several results at one step
         try:

@@ -225,8 +225,8 @@ def test_dt_check_runs_each_configuration_once():
 @pytest.mark.parametrize("frequencies, rtol_frequencies, model", [
     ((120.4, 123.8, 124.6), (), "dt"),              # converges by dt/4: no finer step
     ((66.0, 73.0, 75.1, 75.5), (), "dt"),           # by dt/8
-    ((111.6, 120.6, 131.0, 132.4, 125.2), (124.4, 125.0, 125.2), "rtol"),  # the damped 2x
-    ((111.6, 120.6, 131.0, 132.4, 125.2), (110.0, 125.0, 125.2), ""),  # rtol 1e-2 far off
+    ((111.6, 120.6, 131.0, 132.4, 125.2), (124.4, 125.0, 125.2), "rtol"),  # 2x, 1 ms start
+    ((111.6, 120.6, 131.0, 132.4, 125.2), (124.2, 132.3, 132.7), ""),  # 2x, 2 ms: 2 flutters
     ((40.0, 80.0, 160.0, 320.0, 640.0), (60.0, 200.0, 500.0), "")])    # never
 def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apart(
         tmp_path, frequencies, rtol_frequencies, model):
@@ -234,7 +234,10 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
     dt/16 while its oscillation has not converged, then with adaptive steps at rtol 1e-2,
     1e-3, 1e-4 (cells found done here, so nothing runs), and the report says which
     oscillation converges in dt or in rtol (then the fixed steps' cells near its frequency
-    are the model's too: the damped 2x loads' 112 Hz at dt 2 ms is 125 Hz under-resolved)."""
+    are the model's too). The damped 2x loads' rtol runs from a 1 ms first step converge
+    (124.4, 125.0, 125.2 Hz); from a 2 ms one rtol 1e-3 and 1e-4 take its other flutter
+    (124.2, 132.3, 132.7 Hz: docs/stress/damped_load2_branches.md), which is not shown
+    converged."""
     case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false", "time.dt=0.002"]
     cells = stress.build_grid(case, [[stress.Sweep("contact.penalty", ("1e9",))]], base)
     study, extra = stress.dt_check_cells(case, cells, [
