@@ -102,7 +102,7 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, order: np.
     out = {"frequency_Hz": f, "amplitude": amplitude, "steps_per_period": steps, "order": order,
            "bdf_frequency_ratio": ratio, "bdf_amplitude_per_period": left, "note": ""}
     if abs(1 - ratio) > RESOLVED_FREQUENCY:
-        ask = "a tighter time.rtol" if adaptive else "time.dt halved, or adaptive steps"
+        ask = "a tighter time.rtol" if adaptive else "time.dt halved (or adaptive steps)"
         out["note"] = (
             f"note: the contact force oscillates at {f:.4g} Hz ({100 * amplitude:.3g} % of "
             f"its mean, last {OSCILLATION_S:g} s of contact) with {steps:.3g} steps a period "

@@ -400,6 +400,21 @@ def step_history(run: Run, out: Path, window: tuple[float, float] | None = None)
 
 # ---------------------------------------------------------------------- the report
 
+def flutter_section(summary: dict) -> list[str]:
+    """The run's own contact-force oscillation (summary.json's `flutter`), if it had one."""
+    f = summary.get("flutter")
+    if not f:
+        return []
+    text = (f"The contact force oscillates at {f['frequency_Hz']:.4g} Hz, "
+            f"{100 * f['amplitude']:.3g} % of its mean over its last 2 s of contact, with "
+            f"{f['steps_per_period']:.3g} steps a period: BDF{f['order']} there gives a "
+            f"linear oscillation {100 * (1 - f['bdf_frequency_ratio']):.2g} % too low a "
+            f"frequency and keeps {100 * f['bdf_amplitude_per_period']:.3g} % of it a period.")
+    verdict = ("Not resolved in time: " + f["note"].removeprefix("note: ").split(": ", 1)[-1]
+               if f["note"] else "Resolved in time (BDF's frequency error below 0.5 %).")
+    return ["## Contact flutter", "", text, verdict, ""]
+
+
 def write_report(run: Run, others: list[Run], paper: dict, figures: bool = True) -> Path:
     out = run.path
     lines = [f"# Report: {run.label}", ""]
@@ -411,6 +426,7 @@ def write_report(run: Run, others: list[Run], paper: dict, figures: bool = True)
               f"solves, {s.get('newton_iterations', '?')} Newton iterations, {dofs} unknowns. "
               f"The paper: up to {PAPER_HOURS:g} h on a 2009 PC, "
               f"{PAPER_DOFS.get(run.method, '?')} unknowns.", ""]
+    lines += flutter_section(s)
     lines += ["## Table 3 (leaflets): ours / paper (ratio)", "",
               comparison_table(run, "table3", paper["table3"]), "",
               "## Table 4 (fluid): ours / paper (ratio)", "",

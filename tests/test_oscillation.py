@@ -61,7 +61,7 @@ def test_a_flutter_too_coarse_in_time_is_said(dt, noted):
     assert found["steps_per_period"] == pytest.approx(1 / (125.0 * dt), rel=0.01)
     assert bool(found["note"]) == noted
     if noted:
-        assert "oscillates at 125 Hz" in found["note"] and "time.dt halved" in found["note"]
+        assert "oscillates at 125 Hz" in found["note"] and "time.dt halved (or adaptive steps)" in found["note"]
 
 
 def test_a_smooth_contact_force_has_no_flutter():
@@ -95,3 +95,19 @@ def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
     assert said == [found["note"]] and "a tighter time.rtol" in said[0]
     assert math.isclose(found["bdf_frequency_ratio"],
                         oscillation.step_resolution(found["steps_per_period"], 2)[0])
+
+
+def test_the_report_says_the_flutter_and_whether_it_is_resolved():
+    from fsi_contact.report import flutter_section
+
+    t, force = _flutter(5e-4)
+    coarse = oscillation.resolution_note(t, force, np.full(t.size, 5e-4), np.full(t.size, 2),
+                                         adaptive=False)
+    t, force = _flutter(6.25e-5)
+    fine = oscillation.resolution_note(t, force, np.full(t.size, 6.25e-5), np.full(t.size, 2),
+                                       adaptive=False)
+    text = "\n".join(flutter_section({"flutter": coarse}))
+    assert "## Contact flutter" in text and "oscillates at 125 Hz" in text
+    assert "16 steps a period" in text and "Not resolved in time" in text
+    assert "Resolved in time" in "\n".join(flutter_section({"flutter": fine}))
+    assert flutter_section({}) == []
