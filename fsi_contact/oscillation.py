@@ -83,11 +83,11 @@ RESOLVED_FREQUENCY = 0.005   # a step resolves an oscillation when BDF shifts it
 OSCILLATING = 0.01           # an oscillation worth a note: amplitude over the mean force
 
 
-def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, order: np.ndarray,
+def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np.ndarray,
                     adaptive: bool) -> dict | None:
     """The run's own contact-force oscillation (its last 2 s of contact), if it has one
     (amplitude over OSCILLATING of the mean force), with the steps a period the run gave
-    it (median step and order over that window, per accepted step in t, dt, order) and
+    it (median step and order over that window, per accepted step in t, dt, orders) and
     what BDF does there. `note` says it when the step does not resolve it
     (RESOLVED_FREQUENCY)."""
     found = contact_history(t, force)
@@ -96,7 +96,7 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, order: np.
         return None
     window = t >= t[-1] - min(OSCILLATION_S, (t[-1] - found["onset_s"]) / 2)
     h = float(np.median(dt[window]))
-    order = int(round(float(np.median(order[window]))))
+    order = int(round(float(np.median(orders[window]))))
     steps = 1.0 / (f * h)
     ratio, left = step_resolution(steps, order)
     out = {"frequency_Hz": f, "amplitude": amplitude, "steps_per_period": steps, "order": order,

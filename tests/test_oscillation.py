@@ -61,7 +61,8 @@ def test_a_flutter_too_coarse_in_time_is_said(dt, noted):
     assert found["steps_per_period"] == pytest.approx(1 / (125.0 * dt), rel=0.01)
     assert bool(found["note"]) == noted
     if noted:
-        assert "oscillates at 125 Hz" in found["note"] and "time.dt halved (or adaptive steps)" in found["note"]
+        assert "oscillates at 125 Hz" in found["note"]
+        assert "time.dt halved (or adaptive steps)" in found["note"]
 
 
 def test_a_smooth_contact_force_has_no_flutter():
