@@ -49,9 +49,13 @@ VIRTUAL = {
 PHYSICAL_STUDIES = (
     ("mesh.refinement=0,1,2,3",),
     ("stiffness_ratio=1,2.5,10,100",),
-    ("load=0.1,0.5,1,2,5",),
+    # the inlet too: the paper's static-pressure inlet does not pay for the kinetic energy
+    # that flows in; on the damped scene at dt 2 ms it is what makes 2x loads flutter, 5x
+    # fold, no stabilisation fold and SUPG bounce (a total-pressure inlet: all smooth)
+    ("load=0.1,0.5,1,2,5", "numerics.pressure_inlet=static,total"),
     ("geometry.gap=0.001,0.002,0.003",),
-    ("numerics.stabilisation.kind=none,streamline_diffusion,supg",),
+    ("numerics.stabilisation.kind=none,streamline_diffusion,supg",
+     "numerics.pressure_inlet=static,total"),
     ("numerics.mesh_motion.kind=harmonic,winslow",),
 )
 DEFAULT_STUDIES = {
