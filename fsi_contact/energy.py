@@ -32,7 +32,8 @@ from .physics import solid
 from .physics.kinematics import deformation_gradient, div_x, grad_x, green_strain, nanson
 from .tags import FACET_TAGS
 
-COLUMNS = ["energy_J_per_m", "power_W_per_m", "energy_error"]
+COLUMNS = ["energy_J_per_m", "power_W_per_m", "energy_error", "pressure_work_W_per_m",
+           "inlet_unpaid_kinetic_W_per_m"]
 
 
 class EnergyBalance:
@@ -82,19 +83,22 @@ class EnergyBalance:
                         terms.setdefault("body", 0)
                         terms["body"] += mat.density * ufl.inner(g, v) * dxs
         N = ufl.FacetNormal(pb.mesh)
+        unpaid = 0     # kinetic energy flowing in at static-pressure inlets (a diagnostic)
         for P, c in pb.pressures:
             ids = tuple(FACET_TAGS[n] for n in c.facets)
             terms.setdefault("loads", 0)
             terms["loads"] -= P * ufl.inner(nanson(F, N), v) * pb.ds(ids)
+            inflow = ufl.min_value(ufl.dot(v, N), 0.0) * ufl.inner(v, v) * pb.ds(ids)
             if pb.total_pressure_inlet(c):
-                rho = scene.fluid(cfg).density
-                terms["loads"] += 0.5 * rho * ufl.min_value(ufl.dot(v, N), 0.0) \
-                    * ufl.inner(v, v) * pb.ds(ids)
+                terms["loads"] += 0.5 * scene.fluid(cfg).density * inflow
+            elif pb.physics.fluid:
+                unpaid -= 0.5 * scene.fluid(cfg).density * inflow
         if pb.contact is not None:
             s_mom = 1.0 / (scene.scales(cfg).stress * scene.scales(cfg).length)
             terms["contact"] = (-1.0 / s_mom) * ufl.action(pb.contact.F, self.velocity_state)
         self.energy_form = fem.form(energy)
         self.term_forms = {k: fem.form(t) for k, t in terms.items()}
+        self.unpaid_form = fem.form(unpaid) if not isinstance(unpaid, int) else None
         self._fixed_v = self._prescribed_velocity_dofs()
 
     def _prescribed_velocity_dofs(self) -> np.ndarray:
@@ -142,4 +146,7 @@ class EnergyBalance:
         self.previous = (energy, powers)
         self.last_terms = powers
         return {"energy_J_per_m": energy, "power_W_per_m": sum(powers.values()),
-                "energy_error": error / scale if scale > 0 else math.nan}
+                "energy_error": error / scale if scale > 0 else math.nan,
+                "pressure_work_W_per_m": powers.get("loads", math.nan),
+                "inlet_unpaid_kinetic_W_per_m": self._total(self.unpaid_form)
+                if self.unpaid_form is not None else math.nan}

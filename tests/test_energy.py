@@ -75,3 +75,28 @@ def test_a_static_pressure_inlet_feeds_a_jet_that_a_total_pressure_inlet_does_no
     else:
         assert speed < 1.5 * 2.0
         assert terms["kinetic_flux"] < 0.1 * terms["loads"]
+
+
+@pytest.mark.parametrize("inlet", ["static", "total"])
+def test_the_kinetic_energy_a_static_inlet_does_not_pay_for_is_measured(inlet):
+    """A uniform velocity V along +y (into the fluid at the two 8 mm inlets, y = 0): the
+    static-pressure inlet lets in rho V^3 / 2 per unit inlet length unpaid (1.06 W/m at
+    V = 0.5 m/s over 16 mm), nothing when the flow leaves through it; a total-pressure inlet
+    pays for it (the column is NaN)."""
+    cfg = config.load(CONFIGS / "seed_new.yaml", [
+        "contact.method=none", f"numerics.pressure_inlet={inlet}", "output.fields=false"])
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    pb, energy = sim.problem, sim.energy
+    rho = cfg.materials.fluid.density
+    V, dofs = pb.collapsed["v"]
+    along_y = np.asarray(dofs)[1::2]                  # the blocked space's y components
+    for speed, unpaid in ((0.5, 0.5 * rho * 0.5**3 * 0.016), (-0.5, 0.0)):
+        pb.w.x.array[:] = 0.0
+        pb.w.x.array[along_y] = speed
+        energy.start()
+        row = energy.after_step(1e-3)
+        if inlet == "total":
+            assert np.isnan(row["inlet_unpaid_kinetic_W_per_m"])
+        else:
+            assert row["inlet_unpaid_kinetic_W_per_m"] == pytest.approx(unpaid, abs=1e-12,
+                                                                        rel=1e-9)
