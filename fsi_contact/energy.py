@@ -21,6 +21,7 @@ Newton tolerance; a run going unstable shows it before it blows up.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 import ufl
@@ -150,3 +151,35 @@ class EnergyBalance:
                 "pressure_work_W_per_m": powers.get("loads", math.nan),
                 "inlet_unpaid_kinetic_W_per_m": self._total(self.unpaid_form)
                 if self.unpaid_form is not None else math.nan}
+
+
+class UnpaidInflowWatch:
+    """Says once when a static-pressure inlet lets in, unpaid, kinetic energy above
+    `threshold` of the prescribed pressures' work (both averaged over the last `window_s`
+    of simulated time): on the paper's scene it stays below 14 % at 1x loads and reaches
+    26 % at 2x over t = 5-7 s, 75 % from 7 s, where the leaflets start to flutter."""
+
+    def __init__(self, threshold: float = 0.25, window_s: float = 0.1):
+        self.threshold, self.window_s = threshold, window_s
+        self.steps: deque[tuple[float, float, float, float]] = deque()  # t, dt, dt w, dt k
+        self.span = self.work = self.unpaid = 0.0       # running sums over the window
+        self.said = False
+
+    def update(self, t: float, dt: float, work: float, unpaid: float) -> str | None:
+        if self.said or not (math.isfinite(work) and math.isfinite(unpaid)):
+            return None
+        self.steps.append((t, dt, dt * work, dt * unpaid))
+        self.span, self.work, self.unpaid = (self.span + dt, self.work + dt * work,
+                                             self.unpaid + dt * unpaid)
+        while self.steps[0][0] < t - self.window_s:
+            _, h, w, k = self.steps.popleft()
+            self.span, self.work, self.unpaid = self.span - h, self.work - w, self.unpaid - k
+        spans, w, k = self.span, self.work, self.unpaid
+        if spans < 0.5 * self.window_s or not w > 0 or k <= self.threshold * w:
+            return None
+        self.said = True
+        return (f"note: t = {t:.6g} s: the static-pressure inlet lets in {k / spans:.3g} W/m "
+                f"of kinetic energy that nothing pays for, {100 * k / w:.0f} % of the "
+                f"pressure's work ({w / spans:.3g} W/m, last {self.window_s:g} s); such an "
+                "energy input can feed a flutter or run the flow away (README, \"What feeds "
+                "the flutter\"): numerics.pressure_inlet: total makes the inlet pay for it")

@@ -102,9 +102,10 @@ class Simulation:
         if self.sm.physics.mesh_motion:            # per step: how close the mesh is to folding
             cols += ["mesh_jacobian_min"]
         from .energy import COLUMNS as ENERGY_COLUMNS
-        from .energy import EnergyBalance
+        from .energy import EnergyBalance, UnpaidInflowWatch
 
         self.energy = EnergyBalance(self.problem)
+        self.inflow_watch = UnpaidInflowWatch()
         if self.energy.active:                     # per step: is energy being created?
             cols += ENERGY_COLUMNS
         self.energy_row: dict[str, float] = {}
@@ -375,6 +376,10 @@ class Simulation:
                 continue
             self.t = trial.t
             self.energy_row = self.energy.after_step(trial.h)
+            if self.energy_row and (note := self.inflow_watch.update(
+                    trial.t, trial.h, self.energy_row["pressure_work_W_per_m"],
+                    self.energy_row["inlet_unpaid_kinetic_W_per_m"])):
+                self.log(note)
             self._accept_contact_state()
             backup = pb.snapshot()
             self.steps += 1

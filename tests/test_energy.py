@@ -100,3 +100,26 @@ def test_the_kinetic_energy_a_static_inlet_does_not_pay_for_is_measured(inlet):
         else:
             assert row["inlet_unpaid_kinetic_W_per_m"] == pytest.approx(unpaid, abs=1e-12,
                                                                         rel=1e-9)
+
+
+def test_a_static_inlet_feeding_the_flow_is_said_once():
+    """The unpaid inflow at 13 % of the pressure's work (the paper's scene at 1x loads by
+    t = 10 s) is not said; at 75 % (2x loads from t = 7 s, where the flutter starts) it is,
+    once, with the numbers; a single step's spike (2x: up to 3.6x) does not count alone."""
+    from fsi_contact.energy import UnpaidInflowWatch
+
+    quiet, loud, spike, late = (UnpaidInflowWatch() for _ in range(4))
+    said, later = [], []
+    for i in range(1, 400):
+        t = 1e-3 * i
+        assert quiet.update(t, 1e-3, 375.0, 0.13 * 375.0) is None
+        if note := loud.update(t, 1e-3, 1000.0, 750.0):
+            said.append((t, note))
+        assert spike.update(t, 1e-3, 100.0, 360.0 if i == 200 else 10.0) is None
+        if late.update(t, 1e-3, 1000.0, 750.0 if t > 0.2 else 0.0):
+            later.append(t)
+    assert later and later[0] < 0.25       # the last 0.1 s, not the run so far (0.3 s)
+    (t, note), = said
+    assert t == pytest.approx(0.05) and "750 W/m" in note and "75 % of the" in note
+    assert "numerics.pressure_inlet: total" in note
+    assert quiet.update(0.5, 1e-3, 375.0, float("nan")) is None    # no static inlet: NaN
