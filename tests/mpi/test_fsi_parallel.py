@@ -43,10 +43,12 @@ def test_two_ranks_give_the_serial_quantities(case, overrides):
         assert row_w.keys() == row_s.keys()
         for name in row_w:
             assert row_w[name] == pytest.approx(row_s[name], rel=1e-8, abs=1e-14), name
-    # the energy balance of the last step (its reactions are a sum over owned rows only)
+    # the energy balance of the last step (its reactions are a sum over owned rows only;
+    # NaN: a column the case has nothing for, as the inlet columns of a velocity inlet)
     assert world.energy_row.keys() == serial.energy_row.keys()
     for name, x in serial.energy_row.items():
-        assert world.energy_row[name] == pytest.approx(x, rel=1e-6, abs=1e-12), name
+        assert world.energy_row[name] == pytest.approx(x, rel=1e-6, abs=1e-12, nan_ok=True), \
+            name
 
 
 def test_the_winslow_fallback_on_two_ranks_gives_the_serial_run(monkeypatch):
