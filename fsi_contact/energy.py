@@ -92,7 +92,7 @@ class EnergyBalance:
             inflow = ufl.min_value(ufl.dot(v, N), 0.0) * ufl.inner(v, v) * pb.ds(ids)
             if pb.total_pressure_inlet(c):
                 terms["loads"] += 0.5 * scene.fluid(cfg).density * inflow
-            elif pb.physics.fluid:
+            elif pb.physics.fluid and all(n.startswith("inlet") for n in c.facets):
                 unpaid -= 0.5 * scene.fluid(cfg).density * inflow
         if pb.contact is not None:
             s_mom = 1.0 / (scene.scales(cfg).stress * scene.scales(cfg).length)
@@ -154,7 +154,8 @@ class EnergyBalance:
 
 
 class UnpaidInflowWatch:
-    """Says once when a static-pressure inlet lets in, unpaid, kinetic energy above
+    """Says once (per run or resumed part of one: not kept in checkpoints) when a
+    static-pressure inlet lets in, unpaid, kinetic energy above
     `threshold` of the prescribed pressures' work (both averaged over the last `window_s`
     of simulated time): on the paper's scene it stays below 14 % at 1x loads and reaches
     26 % at 2x over t = 5-7 s, 75 % from 7 s, where the leaflets start to flutter."""

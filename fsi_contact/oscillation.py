@@ -79,7 +79,7 @@ def step_resolution(steps_per_period: float, order: int) -> tuple[float, float]:
 
 
 RESOLVED_FREQUENCY = 0.005   # a step resolves an oscillation when BDF shifts its frequency
-                             # by less than this: BDF2 at >= 45 steps a period
+                             # by less than this: BDF2 at >= 51 steps a period
 OSCILLATING = 0.01           # an oscillation worth a note: amplitude over the mean force
 
 
@@ -90,7 +90,8 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np
     it (median step and order over that window, per accepted step in t, dt, orders) and
     what BDF does there. `note` says it when the step does not resolve it
     (RESOLVED_FREQUENCY)."""
-    found = contact_history(t, force)
+    recent = t >= t[-1] - 2 * OSCILLATION_S  # sampled at its own steps (adaptive: coarse
+    found = contact_history(t[recent], force[recent])      # early steps would alias it)
     f, amplitude = found["f_dom_Hz"], found["amplitude"]
     if not (math.isfinite(f) and math.isfinite(amplitude) and amplitude > OSCILLATING):
         return None
@@ -98,10 +99,15 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np
     h = float(np.median(dt[window]))
     order = int(round(float(np.median(orders[window]))))
     steps = 1.0 / (f * h)
-    ratio, left = step_resolution(steps, order)
+    ratio, left = step_resolution(steps, order) if steps >= 2 else (math.nan, math.nan)
     out = {"frequency_Hz": f, "amplitude": amplitude, "steps_per_period": steps, "order": order,
            "bdf_frequency_ratio": ratio, "bdf_amplitude_per_period": left, "note": ""}
-    if abs(1 - ratio) > RESOLVED_FREQUENCY:
+    if steps < 2:
+        out["note"] = (
+            f"note: the contact force oscillates at about {f:.4g} Hz with {steps:.2g} steps a "
+            f"period (median step {h:.3g} s), fewer than 2: the steps cannot resolve it, and "
+            "its frequency is not to be trusted; run it again with shorter steps")
+    elif abs(1 - ratio) > RESOLVED_FREQUENCY:
         ask = "a tighter time.rtol" if adaptive else "time.dt halved (or adaptive steps)"
         out["note"] = (
             f"note: the contact force oscillates at {f:.4g} Hz ({100 * amplitude:.3g} % of "

@@ -271,12 +271,18 @@ class Simulation:
         from .oscillation import resolution_note
         from .workprecision import read_table
 
-        rows = read_table(self.solver_table.path)
-        if "contact_force_N_per_m" not in rows:
+        try:       # rank 0 alone: a file it could not write or read must not raise here
+            rows = read_table(self.solver_table.path)
+            if "contact_force_N_per_m" not in rows:     # a run resumed from an older version
+                return None
+            ok = (rows["accepted"] == 1) & np.isfinite(rows["contact_force_N_per_m"])
+            found = resolution_note(rows["t_s"][ok], rows["contact_force_N_per_m"][ok],
+                                    rows["dt_s"][ok], rows["order"][ok],
+                                    self.cfg.time.adaptive)
+        except (OSError, ValueError, TypeError, KeyError) as e:
+            self.log(f"warning: the contact-flutter check could not read "
+                     f"{self.solver_table.path.name}: {e}")
             return None
-        ok = (rows["accepted"] == 1) & np.isfinite(rows["contact_force_N_per_m"])
-        found = resolution_note(rows["t_s"][ok], rows["contact_force_N_per_m"][ok],
-                                rows["dt_s"][ok], rows["order"][ok], self.cfg.time.adaptive)
         if found and found["note"]:
             self.log(found["note"])
         return found

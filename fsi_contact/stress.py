@@ -542,7 +542,8 @@ class Result:
 # vanishes with dt instead.
 DT_FREQUENCY = 0.05
 DT_AMPLITUDE = 0.25
-DT_SAME_MODE = 0.15       # a coarser dt's oscillation within this of the finest: the same one
+DT_SAME_MODE = 0.15       # a coarser dt's oscillation this much slower than the finest's:
+                          # the same one (BDF lags)
 
 
 def _converged(steps: list[float], group: dict[float, list[Result]], adaptive: bool
@@ -573,8 +574,9 @@ def model_oscillations(results: list[Result]) -> None:
     time.dt are one dt sequence; adaptive cells that agree but for time.rtol (and their
     first step, time.dt) are one rtol sequence, the tolerance standing for the step. A
     configuration's fixed and adaptive cells go together: when either sequence converges,
-    every oscillating cell of both at that frequency (within DT_SAME_MODE) is the model's
-    (fixed steps too long for a flutter give it too low, but it is the same one)."""
+    every oscillating cell of both at that frequency is the model's: down to DT_SAME_MODE
+    below it (steps too long for a flutter give it too low: BDF's phase lag) and up to
+    DT_FREQUENCY above (not more: the damped 2x loads' other flutter is 5-6 % faster)."""
     groups: dict[str, tuple[dict[float, list[Result]], dict[float, list[Result]]]] = {}
     for r in results:            # a shared folder: several results at one step
         try:
@@ -594,12 +596,12 @@ def model_oscillations(results: list[Result]) -> None:
                 continue
             f, why = found
             for same in (*fixed.values(), *tolerances.values()):
-                r = same[0]
-                fr = r.metrics.get("f_dom_Hz", math.nan)
-                if r.verdict.status == "finished" and r.chattering \
-                        and abs(fr - f) <= DT_SAME_MODE * f and not r.model_oscillation:
-                    for copy in same:
-                        copy.model_oscillation = why
+                for r in same:            # each its own: one rtol, two first steps, two runs
+                    fr = r.metrics.get("f_dom_Hz", math.nan)
+                    if r.verdict.status == "finished" and r.chattering \
+                            and (1 - DT_SAME_MODE) * f <= fr <= (1 + DT_FREQUENCY) * f \
+                            and not r.model_oscillation:
+                        r.model_oscillation = why
 
 
 def collect(out: Path, cells: list[Cell]) -> list[Result]:

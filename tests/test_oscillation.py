@@ -75,16 +75,17 @@ def test_a_smooth_contact_force_has_no_flutter():
 
 def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
     """Simulation._flutter_check reads every accepted step of solver.csv (rejected
-    attempts, with no force, left out), says the note in the log and returns it for
-    summary.json; an adaptive run is told to tighten time.rtol."""
+    attempts left out), says the note in the log and returns it for summary.json; an
+    adaptive run is told to tighten time.rtol; a solver.csv it cannot read is a warning,
+    not a stop after a finished run (rank 0 alone reads it)."""
     t, force = _flutter(5e-4)
     path = tmp_path / "solver.csv"
     with open(path, "w", newline="") as out:
         w = csv.writer(out)
         w.writerow(["step", "t_s", "dt_s", "order", "accepted", "contact_force_N_per_m"])
         for i, (a, b) in enumerate(zip(t, force, strict=True)):
-            if i % 50 == 7:                      # a rejected attempt of a larger step
-                w.writerow([i + 1, a + 5e-4, 1e-3, 2, 0, ""])
+            if i % 50 == 7:      # a rejected attempt of a larger step, a force off the line
+                w.writerow([i + 1, a + 5e-4, 1e-3, 2, 0, 1e6])
             w.writerow([i + 1, a, 5e-4, 2, 1, b])
     said = []
     fake = SimpleNamespace(
@@ -96,6 +97,31 @@ def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
     assert said == [found["note"]] and "a tighter time.rtol" in said[0]
     assert math.isclose(found["bdf_frequency_ratio"],
                         oscillation.step_resolution(found["steps_per_period"], 2)[0])
+    assert found["amplitude"] == pytest.approx(0.2, rel=0.1)   # no 1e6 of a rejected row
+    path.write_text("step,t_s,dt_s,order,contact_force_N_per_m\n1,0.1,0.1,2,3\n")  # no
+    #                                                                 accepted column
+    said.clear()
+    assert Simulation._flutter_check(fake) is None
+    assert said and said[0].startswith("warning: the contact-flutter check could not read")
+
+
+def test_an_oscillation_faster_than_half_the_steps_is_not_measured_as_resolved():
+    """An adaptive run whose steps were coarse before its flutter is measured at the
+    flutter's steps (40 a period at 125 Hz), and an oscillation with fewer than 2 steps a
+    period gets no BDF numbers, only the warning."""
+    t_fine, f_fine = _flutter(2e-4)
+    coarse = np.arange(0.01, 1.0, 0.01)                           # 10 ms steps before 1 s
+    t = np.concatenate([coarse, t_fine[t_fine > 1.0]])
+    force = np.concatenate([np.zeros(coarse.size), f_fine[t_fine > 1.0]])
+    dt = np.diff(t, prepend=0.0)
+    found = oscillation.resolution_note(t, force, dt, np.full(t.size, 2), adaptive=True)
+    assert found["frequency_Hz"] == pytest.approx(125.0, rel=0.01)
+    assert "with 40 steps a period" in found["note"]               # BDF2 0.8 % low
+    t, force = _flutter(1e-3, f=30.0)
+    found = oscillation.resolution_note(t, force, np.full(t.size, 0.02), np.full(t.size, 2),
+                                        adaptive=False)            # 20 ms steps on 30 Hz
+    assert found["steps_per_period"] < 2 and math.isnan(found["bdf_frequency_ratio"])
+    assert "fewer than 2" in found["note"]
 
 
 def test_the_report_says_the_flutter_and_whether_it_is_resolved():

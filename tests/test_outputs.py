@@ -170,3 +170,22 @@ def test_a_kill_while_a_file_is_rewritten_leaves_the_old_one(tmp_path, cli_env):
                        env=cli_env, capture_output=True, text=True)
     assert r.returncode == -9, r.stderr               # it did die half-way
     assert path.read_text() == "<old>" + "x" * 1000 + "</old>\n"
+
+
+def test_a_table_of_an_earlier_version_is_continued_with_its_own_columns(tmp_path):
+    """A checkpoint written before solver.csv gained columns (contact force, the inlet's
+    energy) resumes: the file keeps its header and goes on with those columns; a file with
+    a column this run does not know is refused."""
+    from fsi_contact.io.outputs import CsvTable, ResumeError
+
+    path = tmp_path / "solver.csv"
+    path.write_text("step,t_s\n1,0.1\n2,0.2\n")
+    keep = len("step,t_s\n1,0.1\n")
+    table = CsvTable(path, ["step", "t_s", "contact_force_N_per_m"], MPI.COMM_SELF,
+                     resume_at=keep)
+    table.write({"step": 2, "t_s": 0.25, "contact_force_N_per_m": 3.0})
+    table.close()
+    assert path.read_text() == "step,t_s\n1,0.1\n2,0.25\n"
+    path.write_text("step,t_s,gone\n1,0.1,0\n")
+    with pytest.raises(ResumeError, match="its columns are not this run's"):
+        CsvTable(path, ["step", "t_s"], MPI.COMM_SELF, resume_at=len("step,t_s,gone\n"))

@@ -174,8 +174,9 @@ def test_adaptive_cells_that_differ_in_rtol_are_a_sequence_as_fixed_dts_are():
     """The damped scene at 2x loads, adaptive: 124.4, 125.0, 125.2 Hz at rtol 1e-2, 1e-3,
     1e-4 (the fixed steps' converged 125.2-125.6 Hz) is the model's flutter, and so are the
     same configuration's fixed-step cells near 125 Hz (their own sequence does not
-    converge by 0.125 ms), not one at another frequency; a coarsest rtol far off, or a
-    sequence of first steps at one rtol, is not."""
+    converge by 0.125 ms), not those at another frequency (60 Hz; 132.4 Hz, the other
+    flutter, nor an rtol 1e-3 run from another first step that took it); a coarsest rtol
+    far off, or a sequence of first steps at one rtol, is not."""
     rtols = [_cell(0.001, f, adaptive=True, rtol=rtol)
              for rtol, f in ((1e-2, 124.4), (1e-3, 125.0), (1e-4, 125.2))]
     far = [_cell(0.001, f, adaptive=True, rtol=rtol, penalty=1e10)
@@ -184,10 +185,13 @@ def test_adaptive_cells_that_differ_in_rtol_are_a_sequence_as_fixed_dts_are():
                    for dt, f in ((0.002, 125.0), (0.001, 125.1), (0.0005, 125.2))]
     fixed = [_cell(dt, f, rtol=1e-2) for dt, f in (   # the same configuration's fixed steps
         (0.01, 60.0), (0.002, 111.6), (0.0005, 131.0), (0.00025, 132.4), (0.000125, 125.2))]
-    stress.model_oscillations(rtols + far + first_steps + fixed)
+    other_start = _cell(0.002, 132.5, adaptive=True, rtol=1e-3)    # rtol 1e-3 from 2 ms
+    stress.model_oscillations(rtols + far + first_steps + fixed + [other_start])
+    labelled = rtols + [fixed[1], fixed[2], fixed[4]]   # 15 % slower to 5 % faster
     assert all(r.model_oscillation == "125 Hz, converged in rtol: 124.4, 125.0, 125.2 Hz at "
-               "rtol 0.01, 0.001, 0.0001" for r in rtols + fixed[1:])
-    assert not any(r.model_oscillation for r in far + first_steps + fixed[:1])
+               "rtol 0.01, 0.001, 0.0001" for r in labelled)
+    assert not any(r.model_oscillation for r in far + first_steps + [fixed[0], fixed[3]]
+                   + [other_start])              # 60 Hz; 132.4 and 132.5 Hz: the other one
     table = "\n".join(stress.study_table([stress.Sweep("time.dt", ("0.001",))], rtols))
     assert table.count("finished (the model's oscillation, converged in rtol)") == 3
 
@@ -272,7 +276,9 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
         assert "- contact.penalty: safe at no value; with the model's own oscillation " \
             "(125 Hz, converged in rtol: 124.4, 125.0, 125.2 Hz at rtol 0.01, 0.001, " \
             "0.0001) at 1e9\n" in text
-        assert "dt check of=baseline, dt=dt; " in text and "(oscillating" not in text
+        assert "dt check of=baseline, dt=dt; " in text      # 111.6 Hz: 125 Hz lagging
+        assert text.count("(oscillating") == 1      # 132.4 Hz at dt/8: the faster flutter
+        assert "dt check of=baseline, dt=dt/8 (oscillating at 132 Hz)" in text
     rows = list(csv.DictReader(open(tmp_path / "stress.csv", newline="")))
     assert sum(r["study"] == "2" for r in rows) == len(frequencies) + len(rtol_frequencies)
 

@@ -123,7 +123,8 @@ class CsvTable:
 
     `resume_at`: continue a file written by an earlier run of the same case, cut back to
     that many bytes (what it held at the checkpoint): rows written after the checkpoint
-    are written again by the resumed run, so none is missing and none is doubled."""
+    are written again by the resumed run, so none is missing and none is doubled. A file
+    with fewer columns (a checkpoint of an earlier version) goes on with its own."""
 
     def __init__(self, path: Path, columns: list[str], comm,
                  failures: WriteFailures | None = None, resume_at: int | None = None):
@@ -139,9 +140,11 @@ class CsvTable:
                 self.writer.writerow(columns)
             else:
                 self.file = open(path, "r+", newline="")  # noqa: SIM115
-                header = self.file.readline().rstrip("\r\n")
-                if header != ",".join(columns):
-                    raise ResumeError(f"{path}: its columns are not this run's")
+                header = self.file.readline().rstrip("\r\n").split(",")
+                if header != columns:
+                    if not set(header) <= set(columns):
+                        raise ResumeError(f"{path}: its columns are not this run's")
+                    self.columns = header      # an earlier version's file: its own columns
                 self.file.seek(resume_at)
                 self.file.truncate()
                 self.writer = csv.writer(self.file)
