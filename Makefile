@@ -36,7 +36,7 @@ bench-stress: setup         # the stress maps of the paper's scene, both methods
 	.venv/bin/fsi-contact stress configs/seed_new.yaml --limit 900 --dt-check \
 		-o results/stress/seed_new
 	.venv/bin/fsi-contact stress configs/seed_new_damped.yaml --set time.adaptive=false \
-		--set time.dt=0.002 --limit 600 --dt-check -o results/stress/seed_new_damped
+		--set time.dt=0.002 --limit 3000 --dt-check -o results/stress/seed_new_damped
 	.venv/bin/fsi-contact stress configs/seed_default.yaml --limit 900 \
 		-o results/stress/seed_default
 

@@ -154,7 +154,7 @@ class EnergyBalance:
 
 
 class UnpaidInflowWatch:
-    """Says once (per run or resumed part of one: not kept in checkpoints) when a
+    """Says once a run (`said` is kept in its checkpoints) when a
     static-pressure inlet lets in, unpaid, kinetic energy above
     `threshold` of the prescribed pressures' work (both averaged over the last `window_s`
     of simulated time): on the paper's scene it stays below 14 % at 1x loads and reaches

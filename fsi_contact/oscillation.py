@@ -16,6 +16,9 @@ import numpy as np
 HF_WINDOW_S = 0.05        # the contact force's "smooth part": a running mean over 50 ms,
                           # so "high frequency" is above ~20 Hz (the flutter is 100-120 Hz)
 OSCILLATION_S = 2.0       # the dominant oscillation: over the last 2 s of contact
+MIN_CONTACT_S = 0.5       # a younger contact is still forming: its force grows by orders of
+                          # magnitude (the damped scene at 0.1x loads: doubling every 8 ms
+                          # from 1e-10 N/m, closed at 9.78 s), which is not an oscillation
 
 
 def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
@@ -24,9 +27,11 @@ def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
     - hf: rms of F minus its 50-ms running mean, over the mean of F, after the first contact;
     - reversals_per_s: sign changes of dF/dt per second of contact (a ramp: ~0);
     - f_dom_Hz, amplitude: the largest spectral peak of F (trend removed) over the last 2 s
-      of contact, and its amplitude over the mean of F there.
-    NaN where the contact never closes or the sampling cannot tell."""
-    out = dict(onset_s=math.nan, open_fraction=math.nan, hf=math.nan,
+      of contact, and its amplitude over the mean of F there;
+    - contact_s: how long the contact has lasted.
+    NaN where the contact never closes or the sampling cannot tell; hf, reversals, f_dom
+    and amplitude also NaN on a contact younger than MIN_CONTACT_S."""
+    out = dict(onset_s=math.nan, contact_s=math.nan, open_fraction=math.nan, hf=math.nan,
                reversals_per_s=math.nan, f_dom_Hz=math.nan, amplitude=math.nan)
     on = force > 0
     if t.size < 3 or not on.any():
@@ -35,8 +40,8 @@ def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
     t, force = t[i0:], force[i0:]
     out["onset_s"] = float(t[0])
     out["open_fraction"] = float(np.mean(force <= 0))
-    duration = t[-1] - t[0]
-    if duration <= 0 or t.size < 5:
+    duration = out["contact_s"] = float(t[-1] - t[0])
+    if duration < MIN_CONTACT_S or t.size < 5:
         return out
     slope = np.sign(np.diff(force))
     slope = slope[slope != 0]

@@ -70,7 +70,8 @@ class RunControl:
             solver=sim.solver.reuse_state(), outputs=outputs, wall=self.wall(),
             config=self.config_yaml, ranks=self.comm.size,
             extra={"energy": sim.energy.previous,
-                   "mesh_motion_switched": sim.mesh_motion_switched})
+                   "mesh_motion_switched": sim.mesh_motion_switched,
+                   "inflow_noted": sim.inflow_watch.said})
 
     def safe_point(self, stepper, kind: str = "transient") -> None:
         """Collective, once per step: stop, or checkpoint, where every rank agrees."""
@@ -132,6 +133,7 @@ class RunControl:
         sim.t, sim.steps, sim.newton, sim.rejected = rec.t, rec.steps, rec.newton, rec.rejected
         self.previous_wall = rec.wall
         sim.mesh_motion_switched = rec.extra.get("mesh_motion_switched")
+        sim.inflow_watch.said = bool(rec.extra.get("inflow_noted", False))
         self.restarts = self._summary().get("restarts", 0) + 1
         if self.interval:
             self.next_t = (math.floor(rec.t / self.interval + 1e-9) + 1) * self.interval

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import config
-from .oscillation import contact_history
+from .oscillation import MIN_CONTACT_S, contact_history
 from .workprecision import STOP_GRACE_S, Stopped, child_environment, read_table
 
 # ------------------------------------------------------------------------- the grid
@@ -528,6 +528,12 @@ class Result:
         return self._sound and not self.chattering
 
     @property
+    def young_contact(self) -> bool:
+        """Finished with a contact younger than MIN_CONTACT_S: no oscillation to measure."""
+        return self.verdict.status == "finished" \
+            and self.metrics.get("contact_s", math.inf) < MIN_CONTACT_S
+
+    @property
     def safe_but_oscillating(self) -> bool:
         """Safe but for an oscillation of the contact force that is the model's own."""
         return self._sound and bool(self.model_oscillation)
@@ -622,6 +628,7 @@ COLUMNS = (("newton_mean", "Newton/step", "{:.2f}", 1.0), ("newton_max", "max", 
            ("penetration_m", "penetration mm", "{:.3g}", 1e3),
            ("contact_pressure_peak_Pa", "peak p kPa", "{:.4g}", 1e-3),
            ("contact_pressure_min_Pa", "min p Pa", "{:.3g}", 1.0),
+           ("contact_s", "contact s", "{:.3g}", 1.0),
            ("open_fraction", "open after onset %", "{:.1f}", 100.0),
            ("hf", ">20 Hz part %", "{:.2f}", 100.0),
            ("reversals_per_s", "dF/dt reversals /s", "{:.1f}", 1.0),
@@ -728,6 +735,8 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
     lines = []
     for study, results in zip(studies, by_study, strict=True):
         safe = [label(r) for r in results if r.safe]
+        young = [f"{label(r)} ({r.metrics['contact_s']:.2g} s)" for r in results
+                 if r.safe and r.young_contact]
         model: dict[str, list[str]] = {}          # one entry per oscillation
         for r in results:
             if r.safe_but_oscillating:          # (set on chattering cells only)
@@ -736,6 +745,9 @@ def envelope(studies: list[list[Sweep]], by_study: list[list[Result]]) -> list[s
                if not r.safe and not r.safe_but_oscillating]
         with_model = "".join(f"; with the model's own oscillation ({why}) at {'; '.join(at)}"
                              for why, at in model.items())
+        if young:
+            with_model += (f"; a contact younger than {MIN_CONTACT_S:g} s at the end (still "
+                           f"forming: no oscillation measured) at {'; '.join(young)}")
         if len(study) != 1:
             lines.append(f"- {' x '.join(sw.key for sw in study)}: "
                          f"{len(safe)} of {len(results)} cells safe" + with_model
@@ -775,7 +787,8 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
              "contact boundaries overlap by at most 0.1 of the rest gap, and no "
              "contact pressure is negative. The >20 Hz part is the rms of F minus its 50-ms "
              "running mean over the mean of F; f_dom and amp. are the largest spectral peak "
-             "of F over its last 2 s of contact. An oscillation is *the model's own* (a "
+             "of F over its last 2 s of contact, none of them on a contact younger than "
+             f"{MIN_CONTACT_S:g} s (still forming). An oscillation is *the model's own* (a "
              "flutter of the equations, not chattering) when the same cell at its three "
              "finest fixed steps (adaptive: its three finest rtol) finished oscillating, "
              f"with f_dom at each within "

@@ -124,6 +124,20 @@ def test_an_oscillation_faster_than_half_the_steps_is_not_measured_as_resolved()
     assert "fewer than 2" in found["note"]
 
 
+def test_coarse_steps_long_before_a_flutter_do_not_alias_it():
+    """An adaptive run's history: 15,000 steps of 1 ms with a smooth contact force, then
+    10,000 of 0.2 ms with a 700 Hz flutter. Over the whole history the median step is 1 ms,
+    whose grid aliases 700 Hz to 300 Hz; the check reads the last 4 s at their own steps."""
+    coarse = np.arange(1e-3, 15.0 + 1e-9, 1e-3)
+    fine = 15.0 + np.arange(1, 10001) * 2e-4
+    t = np.concatenate([coarse, fine])
+    force = np.where(t > 1.0, 10.0 + t, 0.0) + np.where(t > 15.0, np.sin(2 * np.pi * 700 * t), 0)
+    found = oscillation.resolution_note(t, force, np.diff(t, prepend=0.0),
+                                        np.full(t.size, 2), adaptive=True)
+    assert found["frequency_Hz"] == pytest.approx(700.0, rel=0.01)
+    assert found["steps_per_period"] == pytest.approx(1 / (700 * 2e-4), rel=0.01)
+
+
 def test_the_report_says_the_flutter_and_whether_it_is_resolved():
     from fsi_contact.report import flutter_section
 

@@ -264,3 +264,26 @@ def test_a_checkpoint_of_another_mesh_is_refused(tmp_path):
     names = checkpoint.DofNames(Problem(finer, build_mesh(finer, MPI.COMM_SELF)))
     with pytest.raises(checkpoint.CheckpointError, match="not the one the checkpoint"):
         checkpoint.read(meta, names)
+
+
+def test_a_note_said_before_a_stop_is_not_said_again_after_the_resume(tmp_path):
+    """The unpaid-inflow note (energy.UnpaidInflowWatch, here with its threshold at 0 so
+    that the paper's static inlet trips it within the first 0.05 s) is said once a run:
+    the checkpoint keeps that it was said, so the resumed part does not say it again."""
+    from fsi_contact.energy import UnpaidInflowWatch
+
+    cfg = config.load(CONFIGS / "seed_new.yaml", ["time.end=0.2", "output.interval=0.1"])
+    sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
+    sim.inflow_watch = UnpaidInflowWatch(threshold=0.0)
+    stop_at(sim, 12)
+    with pytest.raises(Interrupted, match="after 12 steps"):
+        sim.run()
+    log = tmp_path / "log.txt"
+    assert log.read_text().count("kinetic energy that nothing pays for") == 1
+    resumed = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True,
+                         resume=checkpoint.latest(tmp_path, MPI.COMM_SELF))
+    resumed.inflow_watch = UnpaidInflowWatch(threshold=0.0)
+    resumed.run()
+    text = log.read_text()
+    assert "resumed from" in text and resumed.steps == 20
+    assert text.count("kinetic energy that nothing pays for") == 1

@@ -120,6 +120,28 @@ def test_a_bouncing_contact_is_chattering():
     assert r.chattering and not r.safe
 
 
+def test_a_contact_still_forming_is_not_an_oscillation():
+    """The damped scene at 0.1x loads closes its contact at 9.78 s: the force doubles every
+    8 ms from 1e-10 N/m to 7 mN/m at 10 s. Its >20 Hz part was 37 % of its mean and its
+    "f_dom" 19 Hz, the lowest frequency its 0.11-s window allows, and the map called it the
+    model's own oscillation. Under 0.5 s of contact nothing oscillatory is measured (the
+    bouncing still is), and the cell is safe with a note; after 0.5 s a flutter is."""
+    t = np.arange(0.0, 10.0, 2e-3)
+    forming = np.where(t >= 9.78, 1e-10 * 2 ** ((t - 9.78) / 8e-3), 0.0)
+    h = stress.contact_history(t, forming)
+    assert h["contact_s"] == pytest.approx(0.22, abs=4e-3) and h["open_fraction"] == 0
+    assert all(math.isnan(h[k]) for k in ("hf", "reversals_per_s", "f_dom_Hz", "amplitude"))
+    cell = stress.Cell(0, (("load", "0.1"),), (), "load-0.1", "{}")
+    r = stress.Result(cell, stress.Verdict("finished", "", "", 1.0), h)
+    assert r.safe and r.young_contact
+    line, = stress.envelope([[stress.Sweep("load", ("0.1",))]], [[r]])
+    assert "safe at 0.1; a contact younger than 0.5 s" in line and "0.1 (0.22 s)" in line
+    older = np.where(t >= 9.4, 1.0 + 0.1 * np.sin(2 * np.pi * 107 * t), 0.0)
+    h = stress.contact_history(t, older)             # 0.6 s of a 10 % flutter: measured
+    assert h["f_dom_Hz"] == pytest.approx(107, abs=2.0) and h["hf"] > 0.05
+    assert stress.Result(None, stress.Verdict("finished", "", "", 1.0), h).chattering
+
+
 def _cell(dt, f, amplitude=0.14, status="finished", penalty=1e9, adaptive=False, hf=0.22,
           rtol=1e-3):
     """A fake cell result: its resolved config (only what grouping reads) and numbers."""

@@ -236,7 +236,9 @@ def _write_file(path: Path, rec: Record, keys, data, mesh: dict) -> None:
                      "wall_seconds": rec.wall, "ranks": rec.ranks, "config": rec.config,
                      "written": time.strftime("%Y-%m-%d %H:%M:%S"),
                      # t of the mesh motion's fallback to Winslow's (NaN: none)
-                     "mesh_motion_switched": _nan(rec.extra.get("mesh_motion_switched"))}
+                     "mesh_motion_switched": _nan(rec.extra.get("mesh_motion_switched")),
+                     # the unpaid-inflow note said (energy.UnpaidInflowWatch): not again
+                     "inflow_noted": bool(rec.extra.get("inflow_noted", False))}
             f.attrs.update(attrs)
             f["keys"] = keys
             for name, values in data.items():
@@ -375,7 +377,8 @@ def read(meta: Meta, names: DofNames) -> Record:
                   wall=float(a["wall_seconds"]), config=str(a["config"]),
                   ranks=int(a["ranks"]),
                   extra={"energy": _energy(raw["energy"]),
-                         "mesh_motion_switched": _none(a.get("mesh_motion_switched", math.nan))})
+                         "mesh_motion_switched": _none(a.get("mesh_motion_switched", math.nan)),
+                         "inflow_noted": bool(a.get("inflow_noted", False))})
 
 
 def _energy(attrs: dict | None):
