@@ -92,7 +92,7 @@ class EnergyBalance:
             inflow = ufl.min_value(ufl.dot(v, N), 0.0) * ufl.inner(v, v) * pb.ds(ids)
             if pb.total_pressure_inlet(c):
                 terms["loads"] += 0.5 * scene.fluid(cfg).density * inflow
-            elif pb.physics.fluid and all(n.startswith("inlet") for n in c.facets):
+            elif pb.fluid_inlet(c):
                 unpaid -= 0.5 * scene.fluid(cfg).density * inflow
         if pb.contact is not None:
             s_mom = 1.0 / (scene.scales(cfg).stress * scene.scales(cfg).length)

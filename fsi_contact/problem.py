@@ -258,10 +258,14 @@ class Problem:
             F += s_mom * self._pressure_load(P, load, d_frozen)
         return F
 
+    def fluid_inlet(self, load) -> bool:
+        """Whether a pressure load acts on fluid inlets (every facet of it an inlet's)."""
+        return self.physics.fluid and all(n.startswith("inlet") for n in load.facets)
+
     def total_pressure_inlet(self, load) -> bool:
         """Whether a pressure load is a fluid inlet whose P is the total pressure."""
-        return (self.cfg.numerics.pressure_inlet == "total" and self.physics.fluid
-                and "v" in self.index and all(n.startswith("inlet") for n in load.facets))
+        return (self.cfg.numerics.pressure_inlet == "total" and "v" in self.index
+                and self.fluid_inlet(load))
 
     def _cell_volumes(self, name):
         """DG0 field of reference cell areas, and their mean over the named cells."""

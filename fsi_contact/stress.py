@@ -529,9 +529,8 @@ class Result:
 
     @property
     def young_contact(self) -> bool:
-        """Finished with a contact younger than MIN_CONTACT_S: no oscillation to measure."""
-        return self.verdict.status == "finished" \
-            and self.metrics.get("contact_s", math.inf) < MIN_CONTACT_S
+        """A contact younger than MIN_CONTACT_S at the end: no oscillation to measure."""
+        return self.metrics.get("contact_s", math.inf) < MIN_CONTACT_S
 
     @property
     def safe_but_oscillating(self) -> bool:
