@@ -11,14 +11,12 @@ to `resume` from.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
-import shutil
 import sys
 from pathlib import Path
 
 from . import __version__, config
 from .errors import FsiContactError
+from .io.rank0 import on_rank0
 
 
 def _rank() -> int:
@@ -60,20 +58,27 @@ def _parser() -> argparse.ArgumentParser:
                     help="replace an existing output folder (once the new run has started)")
     sp.add_argument("--restart", metavar="OUTDIR",
                     help="continue the run in OUTDIR from its last checkpoint (= resume)")
+    sp.add_argument("--ranks", type=int, metavar="N",
+                    help="run on N MPI ranks (mpirun -q -n N; Ctrl-C stops cleanly)")
     sp = sub.add_parser("resume", help="continue a stopped run from its last checkpoint")
     sp.add_argument("outdir", metavar="OUTDIR")
     sp.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE",
-                    help=f"change {', '.join(RESUMABLE)} (repeatable)")
+                    help="change solver.*, time.end (a later end extends a finished run), "
+                         "output.checkpoint_interval, output.checkpoint_wall_minutes "
+                         "(repeatable)")
+    sp.add_argument("--ranks", type=int, metavar="N",
+                    help="run on N MPI ranks (mpirun -q -n N; Ctrl-C stops cleanly)")
     sp = sub.add_parser("report", help="report.md (+ html, figures) in each run folder")
     sp.add_argument("outdirs", nargs="+", metavar="OUTDIR")
     sp.add_argument("--no-figures", action="store_true", help="tables and claims only")
     sp = sub.add_parser("paraview", help="ParaView pictures of a run (pvbatch under xvfb)")
     sp.add_argument("outdir", metavar="OUTDIR")
-    sp.add_argument("--times", type=float, nargs="+", default=[1.0, 5.0, 10.0])
+    sp.add_argument("--times", type=float, nargs="+", metavar="T",
+                    help="output times to draw (default: the run's own, at most 6)")
     sp = sub.add_parser("calibrate", help="grid search of the paper's unknown geometry (slow)")
-    sp.add_argument("-o", "--output", default="results/calibration/calibration.csv",
-                    metavar="FILE.csv")
+    sp.add_argument("-o", "--output", default="results/calibration", metavar="DIR",
+                    help="calibration.csv and the runs (default results/calibration)")
     sp = sub.add_parser("stress", help="stability stress map: a grid of variations of a case")
     sp.add_argument("case", metavar="CASE.yaml", help="case config")
     sp.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -148,14 +153,14 @@ def cmd_bench(args) -> int:
     if args.suite == "work-precision":
         if _rank() != 0:            # each run is its own process (mpirun inside if wanted)
             return 0
-        from . import workprecision
+        from .studies import workprecision
 
         out = Path(args.output or "results/bench/work-precision")
         md = workprecision.benchmark(out, args.scenes, args.quick, args.limit or 7200.0,
                                      space=not args.no_space, say=lambda line: say(line))
         say(f"wrote {md}")
         return 0
-    from . import bench
+    from .studies import bench
 
     plan = bench.Plan(cases=tuple(args.cases or bench.STEADY), levels=tuple(args.levels),
                       dts=tuple(args.dt or ()), rtols=tuple(args.rtol or ()), end=args.end,
@@ -178,8 +183,8 @@ def cmd_bench(args) -> int:
 def cmd_stress(args) -> int:
     if _rank() != 0:                # each cell is its own process (--ranks for MPI cells)
         return 0
-    from . import stress
-    from .workprecision import Stopped
+    from .studies import stress
+    from .studies.runs import Stopped
 
     command = " ".join(["fsi-contact", *sys.argv[1:]])
     try:
@@ -198,7 +203,7 @@ def cmd_stress(args) -> int:
 def cmd_report(args) -> int:
     if _rank() != 0:        # reading files and drawing: one process is enough
         return 0
-    from . import report
+    from .studies import report
 
     for path in report.report([Path(p) for p in args.outdirs], figures=not args.no_figures):
         say(f"wrote {path}")
@@ -206,38 +211,21 @@ def cmd_report(args) -> int:
 
 
 def cmd_paraview(args) -> int:
-    """Run fsi_contact/paraview_views.py in Debian's ParaView (pvbatch), under xvfb-run."""
-    import subprocess
-
     if _rank() != 0:
         return 0
-    outdir = Path(args.outdir).resolve()
-    if not (outdir / "fields.xdmf").is_file():
-        raise config.ConfigError(f"{args.outdir}: no fields.xdmf (not a run folder?)")
-    missing = [exe for exe in ("pvbatch", "xvfb-run") if shutil.which(exe) is None]
-    if missing:
-        raise config.ConfigError(f"paraview: {', '.join(missing)} not found; "
-                                 "`make setup` installs ParaView and xvfb")
-    script = Path(__file__).with_name("paraview_views.py")
-    cmd = ["xvfb-run", "-a", "-s", "-screen 0 1280x1024x24", "pvbatch", str(script),
-           str(outdir), *map(str, args.times)]
-    for _ in range(2):
-        # pvbatch under xvfb-run aborts now and then (about 1 run in 5 in a full test
-        # session, never twice in a row): one more try before calling it a failure
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode == 0:
-            break
-    pngs = [line for line in result.stdout.splitlines() if line.endswith(".png")]
-    for line in pngs:
-        say(f"wrote {line}")
-    if result.returncode != 0 or not pngs:
-        tail = (result.stdout + result.stderr).strip().splitlines()[-1:] or ["no output"]
-        raise config.ConfigError(f"paraview: pvbatch failed: {tail[0]}")
+    from .studies.pictures import pictures
+
+    pngs, _, skipped = pictures(Path(args.outdir), args.times)
+    for png in pngs:
+        say(f"wrote {png}")
+    if skipped:
+        say(f"skipped t = {', '.join(f'{t:g}' for t in skipped)} s: not an output time of "
+            f"the run (its output times: {args.outdir}/quantities.csv)")
     return 0
 
 
 def cmd_calibrate(args) -> int:
-    from . import calibration
+    from .studies import calibration
 
     configs = Path(__file__).resolve().parents[1] / "configs"
     calibration.calibrate(configs, Path(args.output), say=lambda line: say(line))
@@ -249,6 +237,8 @@ def cmd_validate(args) -> int:
     from .scenes import SCENES
 
     physics = SCENES[cfg.scene].physics(cfg)
+    for line in config.warnings(cfg):
+        say(f"fsi-contact: warning: {line}", file=sys.stderr)
     say(f"# {args.case}: valid; scene {cfg.scene} ({physics.describe()})", cfg.to_yaml())
     return 0
 
@@ -260,8 +250,12 @@ def cmd_mesh(args) -> int:
         if out.suffix != ".msh":
             raise config.ConfigError(f"-o {out}: a gmsh .msh file is written here, not "
                                      f"'{out.suffix or 'no extension'}'")
-        _on_rank0(lambda: out.parent.mkdir(parents=True, exist_ok=True),
-                  oserror=lambda e: f"-o {out}: cannot write there ({e.strerror or e})")
+        def check():
+            if out.is_dir() or (out.exists() and not _is_gmsh_file(out)):
+                raise config.ConfigError(f"-o {out}: exists and is not a gmsh mesh: not "
+                                         "replaced; give a new file name")
+            out.parent.mkdir(parents=True, exist_ok=True)
+        on_rank0(check, oserror=lambda e: f"-o {out}: cannot write there ({e.strerror or e})")
     from .mesh import build_mesh
 
     sm = build_mesh(cfg, msh_file=args.output)
@@ -273,223 +267,43 @@ def cmd_mesh(args) -> int:
     return 0
 
 
-RESUMABLE = ("solver.*", "time.end", "output.checkpoint_interval",
-             "output.checkpoint_wall_minutes")
-
-
-def _on_rank0(job, oserror=None):
-    """Run a file-system job on rank 0; its error (a message) reaches every rank."""
-    from mpi4py import MPI
-
-    comm = MPI.COMM_WORLD
-    result, error = None, None
-    if comm.rank == 0:
-        try:
-            result = job()
-        except config.ConfigError as e:
-            error = str(e)
-        except OSError as e:
-            error = oserror(e) if oserror else \
-                f"{e.filename or ''}: {e.strerror or e}".lstrip(": ")
-    result, error = comm.bcast((result, error), root=0)
-    if error:
-        raise config.ConfigError(error)
-    return result
-
-
-def prepare_output(outdir: Path, overwrite: bool):
-    """The folder of a new run, never mixed into an old one's. With --overwrite the old
-    folder is moved aside (not deleted): `Output.keep()` deletes it once the new run has
-    started, `Output.undo()` puts it back if the new run fails before."""
-
-    def job():
-        aside, created = None, not outdir.exists()
-        if outdir.exists() and not outdir.is_dir():
-            raise config.ConfigError(f"{outdir}: exists and is not a folder")
-        if outdir.is_dir() and any(outdir.iterdir()):
-            if not overwrite:
-                raise config.ConfigError(f"{outdir}: holds an earlier run; choose another -o "
-                                         "OUTDIR or pass --overwrite to replace it")
-            _refuse_if_in_use(outdir)
-            aside = outdir.with_name(f".{outdir.name}.replaced-{os.getpid()}")
-            outdir.rename(aside)
-            created = True
-        outdir.mkdir(parents=True, exist_ok=True)
-        probe = outdir / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-        return str(aside) if aside else None, created
-    try:
-        aside, created = _on_rank0(job, oserror=lambda e: (
-            f"-o {outdir}: cannot make or write this folder ({e.strerror or e})"))
-    except config.ConfigError as e:
-        message = str(e)
-        if message.startswith(f"{outdir}: "):
-            message = f"-o {message}"
-        elif not message.startswith("-o "):
-            message = f"-o {outdir}: {message}"
-        raise config.ConfigError(message) from None
-    return Output(outdir, Path(aside) if aside else None, created)
-
-
-class Output:
-    def __init__(self, outdir: Path, aside: Path | None, created: bool):
-        self.outdir, self.aside, self.created = outdir, aside, created
-
-    def keep(self) -> None:
-        """The new run has started: the old folder goes."""
-        if self.aside is not None:
-            _on_rank0(lambda: shutil.rmtree(self.aside, ignore_errors=True))
-
-    def undo(self) -> None:
-        """The new run failed before it started: remove what it wrote, put the old back."""
-        from mpi4py import MPI
-
-        if MPI.COMM_WORLD.rank != 0:
-            return
-        with contextlib.suppress(OSError):
-            if self.created:
-                shutil.rmtree(self.outdir)
-            else:                                  # an empty folder we were given
-                for p in self.outdir.iterdir():
-                    shutil.rmtree(p) if p.is_dir() else p.unlink()
-            if self.aside is not None:
-                self.aside.rename(self.outdir)
+def _is_gmsh_file(path: Path) -> bool:
+    """A mesh file gmsh wrote (its first line), which `mesh -o` may replace."""
+    with open(path, "rb") as f:
+        return f.read(11) == b"$MeshFormat"
 
 
 def cmd_run(args) -> int:
+    from . import api
+
     if args.restart:
         clash = [flag for flag, given in (("CASE.yaml", args.case), ("-o", args.output),
                                           ("--overwrite", args.overwrite)) if given]
         if clash:
             raise config.ConfigError(f"run --restart: continues the case stored in "
                                      f"{args.restart}; do not give {' or '.join(clash)}")
-        return _resume(Path(args.restart), args.overrides)
+        return _resume(args.restart, args.overrides)
     if not args.case:
         raise config.ConfigError("run: give a CASE.yaml (or --restart OUTDIR)")
-    cfg = config.load(args.case, args.overrides)
-    outdir = Path(args.output or Path("results") / Path(args.case).stem)
-    from .stopping import StopRequests
-
-    with StopRequests():
-        output = prepare_output(outdir, args.overwrite)
-        with _running(outdir):
-            sim = _start(lambda: _simulation(cfg, outdir, None), output)
-            summary = sim.run()
-    say(f"wrote {outdir}/ (fields.xdmf, quantities.csv, solver.csv, log.txt); "
-        f"{summary.steps} steps in {summary.seconds_wall:.1f} s")
+    result = api.run(args.case, args.output, overrides=args.overrides,
+                     overwrite=args.overwrite)
+    s = result.summary
+    say(f"wrote {args.output or result.outdir}/ (fields.xdmf, quantities.csv, solver.csv, "
+        f"log.txt); {s['steps']} steps in {s['seconds_wall']:.1f} s")
     return 0
 
 
-LOCK = ".running"          # host:pid of the run writing into a folder
-
-
-def _refuse_if_in_use(outdir: Path) -> None:
-    """Rank 0: a run still writing into this folder (its lock names a live process)."""
-    import socket
-
-    try:
-        host, pid = (outdir / LOCK).read_text().strip().rsplit(":", 1)
-        pid = int(pid)
-    except (OSError, ValueError):
-        return
-    if host == socket.gethostname():
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return                                  # a run that was killed: no longer
-        except PermissionError:
-            pass
-    raise config.ConfigError(f"{outdir}: a run is still writing into it (process {pid} on "
-                             f"{host}); stop it first (touch {outdir}/STOP)")
-
-
-@contextlib.contextmanager
-def _running(outdir: Path):
-    """Mark the folder as in use by this run while it goes (rank 0)."""
-    import socket
-
-    def take():
-        (outdir / LOCK).write_text(f"{socket.gethostname()}:{os.getpid()}\n")
-    _on_rank0(take, oserror=lambda e: f"{outdir}: cannot write ({e.strerror or e})")
-    try:
-        yield
-    finally:
-        from mpi4py import MPI
-
-        if MPI.COMM_WORLD.rank == 0:
-            with contextlib.suppress(OSError):
-                (outdir / LOCK).unlink()
-
-
-def _simulation(cfg, outdir, meta):
-    from .simulation import Simulation
-
-    return Simulation(cfg, outdir, resume=meta)
-
-
-def _start(make, output: Output | None):
-    """Set up a run; until it has started, a failure or a stop request undoes the folder."""
-    from .runcontrol import Interrupted
-    from .stopping import StopRequests, signal_name
-
-    try:
-        sim = make()
-        signum = StopRequests._active.signum if StopRequests._active else 0
-        if signum:
-            raise Interrupted(f"interrupted during set-up ({signal_name(signum)}); nothing "
-                              "was run", 128 + signum)
-    except BaseException:
-        if output is not None:
-            output.undo()
-        raise
-    if output is not None:
-        output.keep()
-    return sim
-
-
 def cmd_resume(args) -> int:
-    return _resume(Path(args.outdir), args.overrides)
+    return _resume(args.outdir, args.overrides)
 
 
-def _resume(outdir: Path, overrides: list[str]) -> int:
-    import yaml
-    from mpi4py import MPI
+def _resume(outdir: str, overrides: list[str]) -> int:
+    from . import api
 
-    from .io import atomic, checkpoint
-    from .stopping import StopRequests
-
-    def check():
-        if not outdir.is_dir():
-            raise config.ConfigError(f"{outdir}: no such run folder")
-        if not (outdir / "config.yaml").is_file():
-            raise config.ConfigError(f"{outdir}: not a run folder (no config.yaml)")
-        _refuse_if_in_use(outdir)
-        for d in (outdir, checkpoint.folder(outdir)):
-            atomic.remove_leftovers(d)
-    _on_rank0(check)
-    meta = checkpoint.latest(outdir, MPI.COMM_WORLD)
-    if meta is None:
-        raise config.ConfigError(f"{outdir}: no checkpoint to resume from (a run writes one "
-                                 "when it stops early, and every output.checkpoint_interval)")
-    for assignment in overrides:
-        key = assignment.partition("=")[0].strip()
-        if not any(key == k or (k.endswith("*") and key.startswith(k[:-1]))
-                   for k in RESUMABLE):
-            raise config.ConfigError(f"--set {assignment}: a resumed run keeps its case; only "
-                                     f"{', '.join(RESUMABLE)} may change")
-    cfg = config.load(f"{meta.path}", overrides, raw=yaml.safe_load(meta.config))
-    if cfg.time.end < meta.t - 1e-12 * max(1.0, meta.t):
-        raise config.ConfigError(f"time.end: {cfg.time.end:g} s is before the checkpoint's "
-                                 f"t = {meta.t:g} s")
-    if meta.t >= cfg.time.end - 1e-9 * cfg.time.end:
-        say(f"{outdir}: the run already reached time.end = {cfg.time.end:g} s; nothing to do")
-        return 0
-    with StopRequests(), _running(outdir):
-        sim = _start(lambda: _simulation(cfg, outdir, meta), None)
-        summary = sim.run()
-    say(f"resumed {outdir}/ at t = {meta.t:g} s; {summary.steps} steps in all, "
-        f"{summary.seconds_wall:.1f} s")
+    result = api.resume(outdir, overrides)
+    s = result.summary
+    say(f"resumed {outdir}/: t = {s['t_s']:g} s reached; {s['steps']} steps in all, "
+        f"{s['seconds_wall']:.1f} s")
     return 0
 
 
@@ -499,8 +313,15 @@ COMMANDS = {"validate": cmd_validate, "mesh": cmd_mesh, "run": cmd_run, "resume"
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = _parser().parse_args(argv)
     try:
+        if args.command in ("run", "resume") and args.ranks is not None:
+            if args.ranks < 1:
+                raise config.ConfigError(f"--ranks: {args.ranks} is out of range: must be >= 1")
+            from .launcher import launch
+
+            return launch(argv, args.ranks)
         return COMMANDS[args.command](args)
     except FsiContactError as e:
         from .runcontrol import Interrupted

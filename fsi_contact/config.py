@@ -50,7 +50,9 @@ class TimeFunction:
     Turek-Hron start-up). The unit is that of the quantity it drives.
     """
 
-    kind: Literal["constant", "ramp", "smooth_ramp"] = "ramp"
+    kind: Literal["constant", "ramp", "smooth_ramp"] = spec(
+        "ramp", doc="constant; ramp: linear up to ramp_time; smooth_ramp: (1 - cos) / 2 up to "
+        "ramp_time (Turek-Hron's start)")
     offset: float = spec(0.0, doc="value at t = 0 (ramps) or the constant part")
     amplitude: float = spec(0.0, doc="added by t = ramp_time")
     ramp_time: float = spec(1.0, unit="s", gt=0.0, doc="duration of the ramp")
@@ -65,7 +67,7 @@ class TimeFunction:
 class Fluid:
     """Incompressible Newtonian fluid; each scene sets its own defaults."""
 
-    density: float = spec(1000.0, unit="kg/m^3", gt=0.0, le=1e5)
+    density: float = spec(1000.0, unit="kg/m^3", gt=0.0, le=1e5, doc="fluid density rho")
     viscosity: float = spec(1.0e-3, unit="Pa s", gt=0.0, le=1e3, doc="dynamic viscosity mu")
 
 
@@ -73,9 +75,11 @@ class Fluid:
 class Solid:
     """St Venant-Kirchhoff in plane strain; each scene sets its own defaults."""
 
-    young_modulus: float = spec(1.0e6, unit="Pa", gt=0.0, le=1e12)
-    poisson_ratio: float = spec(0.3, gt=-1.0, lt=0.5)
-    density: float = spec(1000.0, unit="kg/m^3", gt=0.0, le=1e5)
+    young_modulus: float = spec(1.0e6, unit="Pa", gt=0.0, le=1e12,
+                                doc="Young's modulus E (St Venant-Kirchhoff)")
+    poisson_ratio: float = spec(0.3, gt=-1.0, lt=0.5, doc="Poisson's ratio nu")
+    density: float = spec(1000.0, unit="kg/m^3", gt=0.0, le=1e5,
+                          doc="density in the reference configuration")
     damping: float = spec(0.0, unit="s", ge=0.0, le=1.0, doc=(
         "Kelvin-Voigt retardation time beta: S = C:(E + beta dE/dt); a mode of angular "
         "frequency omega gets the damping ratio beta omega / 2"))
@@ -85,19 +89,25 @@ class Solid:
 class Tau:
     """The Hertzian law's tau, an approximation of the contact pressure."""
 
-    kind: Literal["constant", "previous_pressure"] = "constant"
+    kind: Literal["constant", "previous_pressure"] = spec(
+        "constant", doc="constant: tau = value; previous_pressure: each node's contact "
+        "pressure of the last accepted step (at least floor)")
     value: float = spec(1.0e3, unit="Pa", gt=0.0, doc="tau (constant) or its start value")
     floor: float = spec(1.0, unit="Pa", gt=0.0, doc="lower bound of tau (previous_pressure)")
 
 
 @dataclass(frozen=True)
 class Contact:
-    method: Literal["none", "transient_hertz", "default_augmented"] = "transient_hertz"
+    method: Literal["none", "transient_hertz", "default_augmented"] = spec(
+        "transient_hertz", doc="none; transient_hertz: the paper's new method, the law "
+        "inside every transient step; default_augmented: the paper's default, tau an "
+        "augmented-Lagrangian unknown and a steady solve per step (time.scheme: steady)")
     penalty: float = spec(1.0e9, unit="Pa/m", gt=0.0, doc="C in B(g) = tau - g C")
     tau: Tau = field(default_factory=Tau)
     augmented_tolerance: float = spec(1.0e-3, gt=0.0, lt=1.0,
                                       doc="relative change of tau that ends the AL loop")
-    augmented_max_iterations: int = spec(40, ge=1, le=1000)
+    augmented_max_iterations: int = spec(40, ge=1, le=1000, doc=(
+        "AL updates of tau in a step before it counts as failed (and is cut)"))
     augmented_relaxation: float = spec(
         0.5, gt=0.0, le=1.0, doc="tau <- tau + w (B(g; tau) - tau); w = 1 oscillates at onset")
 
@@ -109,10 +119,12 @@ class Tolerances:
     0.1 % of its length, 1 % of its stress (the log prints the values). The pressure is left
     out of the norm unless given (an algebraic variable; docs/time-stepping.md)."""
 
-    velocity: float | None = spec(None, unit="m/s", gt=0.0)
-    displacement: float | None = spec(None, unit="m", gt=0.0)
-    pressure: float | None = spec(None, unit="Pa", gt=0.0)
-    contact_pressure: float | None = spec(None, unit="Pa", gt=0.0)
+    velocity: float | None = spec(None, unit="m/s", gt=0.0, doc="of the velocity")
+    displacement: float | None = spec(None, unit="m", gt=0.0, doc="of the displacement")
+    pressure: float | None = spec(None, unit="Pa", gt=0.0,
+                                  doc="of the pressure (None: left out of the norm)")
+    contact_pressure: float | None = spec(None, unit="Pa", gt=0.0,
+                                          doc="of the nodal contact pressure")
 
 
 @dataclass(frozen=True)
@@ -171,7 +183,9 @@ class MeshSettings:
 
 @dataclass(frozen=True)
 class Output:
-    interval: float = spec(1.0, unit="s", gt=0.0, doc="time between written fields/tables")
+    interval: float = spec(1.0, unit="s", gt=0.0, doc=(
+        "time between written fields and tables; the end time is always written (an "
+        "interval longer than the run writes t = 0 and its end)"))
     fields: bool = spec(True, doc="fields.xdmf at output times")
     tables: bool = spec(True, doc="Tables 3-4 (derived stresses, strains, flow) and their "
                         "cell fields at output times")
@@ -186,7 +200,9 @@ class Output:
 
 @dataclass(frozen=True)
 class Stabilisation:
-    kind: Literal["none", "streamline_diffusion", "supg"] = "streamline_diffusion"
+    kind: Literal["none", "streamline_diffusion", "supg"] = spec(
+        "streamline_diffusion", doc="none; streamline_diffusion: the paper's anisotropic "
+        "streamline diffusion on v - w (not consistent: O(h)); supg: consistent SUPG/PSPG")
     tuning: float = spec(0.25, gt=0.0, le=10.0, doc="streamline diffusion delta (paper: 0.25)")
     supg_tau: Literal["transient", "steady"] = spec("transient", doc=(
         "SUPG's tau: transient takes (2/dt)^2 into 1/tau^2 (Shakib-Tezduyar), so the "
@@ -195,7 +211,9 @@ class Stabilisation:
 
 @dataclass(frozen=True)
 class MeshMotion:
-    kind: Literal["harmonic", "winslow"] = "harmonic"
+    kind: Literal["harmonic", "winslow"] = spec(
+        "harmonic", doc="harmonic: Laplace extension of the structure's motion, stiffened in "
+        "small cells; winslow: Winslow's smoothing (resists inverting cells, costs more)")
     stiffening: float = spec(1.0, ge=0.0, le=4.0,
                              doc="k = (V_mean / V_cell)^stiffening: small cells stiffer")
     fallback: Literal["winslow", "none"] = spec("winslow", doc=(
@@ -223,7 +241,8 @@ PetscValue = str | int | float | bool
 class Solver:
     rtol: float = spec(1.0e-8, gt=0.0, lt=1.0, doc="on the scaled residual norm")
     atol: float = spec(1.0e-10, gt=0.0, doc="on the scaled (dimensionless) residual norm")
-    max_iterations: int = spec(25, ge=1, le=1000)
+    max_iterations: int = spec(25, ge=1, le=1000,
+                               doc="Newton iterations before a step counts as failed")
     line_search: Literal["basic", "bt", "l2"] = spec(
         "basic", doc="first try; basic = full Newton steps (quadratic where it converges)")
     fallback_line_search: Literal["none", "basic", "bt", "l2"] = spec(
@@ -245,7 +264,9 @@ class Solver:
     linear_solver: Literal["auto", "mumps", "umfpack"] = spec(
         "auto", doc="sparse LU: auto = UMFPACK on one process up to 50,000 unknowns "
                     "(faster solves), MUMPS on more processes or unknowns")
-    petsc_options: dict[str, PetscValue] = field(default_factory=dict)
+    petsc_options: dict[str, PetscValue] = spec(default_factory=dict, doc=(
+        "PETSc options passed on as given, without the leading dash (e.g. "
+        "mat_mumps_icntl_14: 50); a value PETSc refuses is an error naming the key"))
 
 
 # --------------------------------------------------------------------------------------
@@ -273,15 +294,55 @@ class Config:
                 "contact.method: default_augmented is the paper's pseudo-transient method "
                 "(a steady solve per output time): it needs time.scheme: steady, "
                 f"not {self.time.scheme}")
-        if self.output.interval > self.time.end:
-            raise ConfigError(f"output.interval: {self.output.interval:g} s is longer than "
-                              f"time.end = {self.time.end:g} s")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=False)
+
+
+# --------------------------------------------------------------------------------------
+# plausibility: valid values that look like a unit slip (a warning, not a refusal)
+
+
+def _material_hints() -> dict[tuple[type, str], tuple[float, float, Any]]:
+    """(section class, key) -> (low, high, what the value probably meant)."""
+    def g(x):                        # 5e6, not 5e+06
+        return f"{x:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+    def modulus(v):
+        return (f"softer than any tissue or gel (1 kPa and up); if MPa was meant, write "
+                f"{g(v * 1e6)} (kPa: {g(v * 1e3)})") if v < 1e3 else ""
+
+    def density(v):
+        return f"a gas's density; if g/cm^3 was meant, write {g(v * 1e3)}" if v < 100 else ""
+
+    def viscosity(v):
+        return (f"thicker than honey (water 1e-3, blood about 3.5e-3 Pa s); if mPa s was "
+                f"meant, write {g(v * 1e-3)}") if v > 2.0 else (
+                    "thinner than any liquid (water 1e-3 Pa s)" if v < 1e-6 else "")
+
+    return {(Solid, "young_modulus"): modulus, (Solid, "density"): density,
+            (Fluid, "density"): density, (Fluid, "viscosity"): viscosity}
+
+
+def warnings(cfg: Config) -> list[str]:
+    """Material values that are valid but unlikely in SI units (E = 5 meant as MPa, a
+    viscosity in mPa s, a density in g/cm^3): one line each, naming the key."""
+    hints = _material_hints()
+    out = []
+
+    def walk(obj, path):
+        for f in dataclasses.fields(obj):
+            value, key = getattr(obj, f.name), _join(path, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value, key)
+            elif (type(obj), f.name) in hints and (text := hints[type(obj), f.name](value)):
+                unit = f" {f.metadata['unit']}" if f.metadata.get("unit") else ""
+                out.append(f"{key} = {value:g}{unit} is {text}")
+    walk(cfg, "")
+    return out
 
 
 # --------------------------------------------------------------------------------------
@@ -316,7 +377,18 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     if not p.is_file():
         raise ConfigError(f"{path}: no such config file")
     try:
-        data = yaml.load(p.read_text(), Loader=_StrictLoader)
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{path}: not a text file in UTF-8 (byte {e.start} is "
+                          f"0x{e.object[e.start]:02x}): a case config is YAML text") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot be read ({e.strerror or e})") from None
+    if not text.strip() or all(line.lstrip().startswith("#") or not line.strip()
+                               for line in text.splitlines()):
+        raise ConfigError(f"{path}: is empty: a case config names at least its scene "
+                          "(scene: two_leaflets for the paper's; configs/ has one per scene)")
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)
     except ConfigError as e:
         raise ConfigError(f"{path}: {e}") from None
     except yaml.YAMLError as e:
@@ -324,8 +396,6 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
         where = f"line {mark.line + 1}: " if mark else ""
         problem = getattr(e, "problem", None) or str(e).splitlines()[0]
         raise ConfigError(f"{path}: {where}not valid YAML ({problem})") from None
-    if data is None:
-        return {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: not a case config: it reads as {_describe(data)[:40]}, "
                           "where a mapping of sections (scene:, geometry:, time:, ...) is "

@@ -15,3 +15,10 @@ class ConfigError(FsiContactError):
 
 class GeometryError(ConfigError):
     """A geometry the scene cannot build (overlapping bodies, parts that do not fit)."""
+
+
+class OutputError(FsiContactError):
+    """An output folder or file that cannot be written, replaced or continued (not a run's,
+    unwritable, in use)."""
+
+    exit_status = 2

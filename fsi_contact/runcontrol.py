@@ -17,7 +17,7 @@ import math
 import time
 from pathlib import Path
 
-from . import stopping
+from . import __version__, stopping
 from .errors import FsiContactError
 from .io import atomic, checkpoint
 
@@ -30,6 +30,13 @@ class Interrupted(FsiContactError):
     def __init__(self, message: str, exit_status: int):
         super().__init__(message)
         self.exit_status = exit_status
+
+
+# summary.json's keys, in order, whatever the status (docs/outputs.md says what each holds)
+SUMMARY_KEYS = ("status", "message", "version", "scene", "t_s", "t_end_s", "steps",
+                "newton_iterations", "rejected", "restarts", "ranks", "unknowns",
+                "seconds_wall", "seconds_wall_total", "seconds_setup", "seconds_jit",
+                "quantities", "mesh_motion_switched_s", "flutter")
 
 
 class RunControl:
@@ -148,12 +155,13 @@ class RunControl:
 
     # ------------------------------------------------------------------ the end
     def stopped(self, status: str, message: str, checkpoint_it: bool = True,
-                last_good: bool = False) -> str:
+                last_good: bool = False, advice: str | None = None) -> str:
         """A run that ends early: a checkpoint (of the last safe point after a stop
         request, so that the run goes on exactly; of the last accepted step after a
         failure, before the attempts that failed), unless a write has failed since the last
         one (it would record a hole in the tables); the message and how to go on in
-        log.txt and on the terminal; summary.json."""
+        log.txt and on the terminal; summary.json. `advice`: what to do instead of
+        resuming, where resuming the same case would stop the same way (a mesh fold)."""
         sim = self.sim
         note = ""
         record = self.good if last_good else self.record
@@ -169,21 +177,43 @@ class RunControl:
         elif self.written is not None:
             note = (f"; the last checkpoint is of t = {self.written.t:.6g} s (step "
                     f"{self.written.steps}); go on with: fsi-contact resume {self.outdir}")
+        if advice:
+            note = f"; {advice}"
         sim.log(message + note)
         self.summary(status, message + note)
         return message + note
 
-    def summary(self, status: str, message: str = "", extra: dict | None = None) -> None:
-        """summary.json (rank 0, atomically): how the run ended and its numbers."""
+    def finished(self, flutter: dict | None) -> None:
+        """A run that reached its end: a checkpoint of its last step (a later time.end goes
+        on from there: `resume OUTDIR --set time.end=LATER`), then summary.json."""
+        sim = self.sim
+        if self.names is not None:
+            record = self.capture(sim.stepper, "transient" if sim.problem.transient
+                                  else "steady")
+            if self.written is None or self.written.steps != record.steps \
+                    or self.written.t != record.t:
+                if self.checkpoint(record) is None:
+                    sim.log(f"warning: no final checkpoint ({sim.failures.first}): the run "
+                            "cannot be extended to a later time.end")
+        self.summary("completed", flutter=flutter)
+
+    def summary(self, status: str, message: str = "", flutter: dict | None = None) -> None:
+        """summary.json (rank 0, atomically): how the run ended and its numbers, with the
+        same keys whatever the status (SUMMARY_KEYS)."""
         sim = self.sim
         if sim.outdir is None or self.comm.rank != 0:
             return
-        data = {"status": status, "message": message, "t_s": sim.t, "steps": sim.steps,
-                "t_end_s": sim.cfg.time.end, "newton_iterations": sim.newton,
-                "rejected": sim.rejected, "restarts": self.restarts,
-                "ranks": self.comm.size, "seconds_wall_total": self.wall(), **(extra or {})}
-        if sim.mesh_motion_switched is not None:     # the fallback to Winslow's motion
-            data["mesh_motion_switched_s"] = sim.mesh_motion_switched
+        data = {"status": status, "message": message, "version": __version__,
+                "scene": sim.cfg.scene, "t_s": sim.t, "t_end_s": sim.cfg.time.end,
+                "steps": sim.steps, "newton_iterations": sim.newton,
+                "rejected": sim.rejected, "restarts": self.restarts, "ranks": self.comm.size,
+                "unknowns": sim.problem.W.dofmap.index_map.size_global,
+                "seconds_wall": time.perf_counter() - sim._t_wall0,
+                "seconds_wall_total": self.wall(), "seconds_setup": sim.seconds_setup,
+                "seconds_jit": sim.problem.timers.jit,
+                "quantities": dict(sim.last_quantities),
+                "mesh_motion_switched_s": sim.mesh_motion_switched, "flutter": flutter}
+        assert list(data) == list(SUMMARY_KEYS)       # one schema (docs/outputs.md)
         try:
             atomic.write_text(sim.outdir / "summary.json",
                               json.dumps(data, indent=1, default=float) + "\n")

@@ -15,15 +15,11 @@ from mpi4py import MPI
 
 from . import config
 from .errors import FsiContactError
-from .io import atomic
-from .io.outputs import (
-    CsvTable,
-    FieldWriter,
-    OutputError,
-    RunLog,
-    WriteFailures,
-    quiet_compiler_logs,
-)
+from .io import atomic, run_folder
+from .io.failures import WriteFailures
+from .io.outputs import FieldWriter, RunLog, quiet_compiler_logs
+from .io.rank0 import on_rank0
+from .io.tables import CsvTable, read_table
 from .mesh import build_mesh
 from .physics.kinematics import deformation_gradient
 from .problem import Problem
@@ -58,7 +54,7 @@ class SimulationStopped(FsiContactError):
 @dataclass
 class RunSummary:
     steps: int
-    t_end: float
+    t_s: float
     seconds_wall: float
     seconds_jit: float
     unknowns: int
@@ -75,9 +71,13 @@ class Simulation:
         self.cfg, self.outdir, self.comm = cfg, outdir, comm
         self.resume = resume
         self.failures = WriteFailures()
-        if outdir is not None:
-            _write_config(cfg, outdir, comm)
+        if outdir is not None:       # config.yaml, the resolved case, by rank 0
+            on_rank0(lambda: (run_folder.enter(outdir, fresh=resume is None),
+                              atomic.write_text(outdir / "config.yaml", cfg.to_yaml())),
+                     comm, oserror=lambda e: atomic.describe(e, outdir / "config.yaml"))
         self.log = RunLog(outdir / "log.txt" if outdir else None, comm, quiet, self.failures)
+        for line in config.warnings(cfg) if resume is None else ():
+            self.log(f"warning: {line}")
         quiet_compiler_logs()
         t0 = time.perf_counter()
         self.sm = build_mesh(cfg, comm)
@@ -111,6 +111,7 @@ class Simulation:
         self.energy_row: dict[str, float] = {}
         self.last_jacobian = math.nan
         self._first_fold = None                    # (t, dt) of the first step that folded
+        self._last_failure = None                  # what failed the last attempt, if it did
         self.mesh_motion_switched = None           # t of the fallback to Winslow's motion
         self._warned_penetration = False
         self.stepper = None                        # the time stepper or the steady sweep
@@ -230,7 +231,7 @@ class Simulation:
                 self.log(f"done: {self.steps} steps to t = {self.t:.6g} s in {wall:.1f} s "
                          f"({self.newton} Newton iterations, {self.rejected} rejected or "
                          "retried attempts)")
-                flutter = self._flutter_check()
+                control.finished(self._flutter_check())
             except Interrupted as e:
                 raise Interrupted(control.stopped("interrupted", f"{e}; outputs up to then "
                                                   "are kept"), e.exit_status) from None
@@ -242,24 +243,21 @@ class Simulation:
             except (SolverDiverged, StepFailure) as e:
                 raise SimulationStopped(control.stopped("stopped", (
                     f"stopped at t = {self.t:.6g} s (step {self.steps}): {e}"
-                    f"{self._since_switch()}; outputs up to then are kept"), last_good=True)) \
-                    from None
+                    f"{self._since_switch()}; outputs up to then are kept"), last_good=True,
+                    advice=self._fold_advice())) from None
             except WriteStopped as e:
                 raise WriteStopped(control.stopped("stopped", str(e), checkpoint_it=False)) \
                     from None
             except SimulationStopped as e:
-                raise SimulationStopped(control.stopped("stopped", str(e), last_good=True)) \
-                    from None
+                raise SimulationStopped(control.stopped("stopped", str(e), last_good=True,
+                                                        advice=self._fold_advice())) from None
             finally:
                 for table in self.tables().values():
                     table.close()
                 self.log.close()
-        summary = RunSummary(self.steps, self.t, wall, self.problem.timers.jit,
-                             self.problem.W.dofmap.index_map.size_global, self.newton,
-                             self.last_quantities, self.rejected, self.seconds_setup)
-        control.summary("completed", extra=summary.__dict__
-                        | ({"flutter": flutter} if flutter else {}))
-        return summary
+        return RunSummary(self.steps, self.t, wall, self.problem.timers.jit,
+                          self.problem.W.dofmap.index_map.size_global, self.newton,
+                          self.last_quantities, self.rejected, self.seconds_setup)
 
     def _flutter_check(self) -> dict | None:
         """At the end of a transient run with contact (rank 0): the contact force's own
@@ -269,7 +267,6 @@ class Simulation:
                 and self.solver_table and self.comm.rank == 0):
             return None
         from .oscillation import resolution_note
-        from .workprecision import read_table
 
         try:       # rank 0 alone: a file it could not write or read must not raise here
             rows = read_table(self.solver_table.path)
@@ -355,6 +352,7 @@ class Simulation:
             except (SolverDiverged, MeshFolds) as e:
                 pb.restore(backup)
                 self.rejected += 1
+                self._last_failure = e
                 kind = "newton" if isinstance(e, SolverDiverged) else "mesh"
                 self._record(trial, None, None, f"{kind}: {e}", time.perf_counter() - t0)
                 if isinstance(e, MeshFolds) and self._fold_stuck(trial, e):
@@ -380,7 +378,7 @@ class Simulation:
                 self._record(trial, verdict, info, verdict.reason, time.perf_counter() - t0,
                              seconds_error)
                 continue
-            self.t = trial.t
+            self.t, self._last_failure = trial.t, None
             self.energy_row = self.energy.after_step(trial.h)
             if self.energy_row and (note := self.inflow_watch.update(
                     trial.t, trial.h, self.energy_row["pressure_work_W_per_m"],
@@ -425,6 +423,7 @@ class Simulation:
             except (SolverDiverged, MeshFolds) as e:
                 pb.restore(backup)
                 self.rejected += 1
+                self._last_failure = e
                 sweep.solve_failed(trial, str(e))
                 self.log(f"t = {trial.t:.6g} s: {e}; continuation step {sweep.h:.3g} s")
                 if sweep.h < cfg.time.dt / 2**self.FOLD_CUTS:
@@ -440,7 +439,7 @@ class Simulation:
                 continue
             sweep.judge(trial, np.zeros(1))
             backup = pb.snapshot()
-            self.t = trial.t
+            self.t, self._last_failure = trial.t, None
             self.steps += 1
             self.newton += info.iterations
             t2 = time.perf_counter()
@@ -486,14 +485,28 @@ class Simulation:
         jmin, where = self.min_mesh_jacobian()
         self.last_jacobian = jmin
         if jmin < MIN_MESH_JACOBIAN:
-            mm = self.cfg.numerics.mesh_motion
             raise MeshFolds(
                 f"at t = {t:.6g} s the fluid mesh is about to fold near "
                 f"x = {where[0]:.4g}, y = {where[1]:.4g} m (reference position; min det F = "
-                f"{jmin:.3g} < {MIN_MESH_JACOBIAN}); try a larger "
-                f"numerics.mesh_motion.stiffening (now {mm.stiffening:g}), "
-                + ("" if mm.kind == "winslow" else "numerics.mesh_motion.kind: winslow, ")
-                + "or a finer mesh there")
+                f"{jmin:.3g} < {MIN_MESH_JACOBIAN})")
+
+    def _fold_advice(self) -> str | None:
+        """After a stop on a folding mesh: resuming the same case folds again, so what to
+        change in a new run (None: the last failure was not a fold)."""
+        if not isinstance(self._last_failure, MeshFolds):
+            return None
+        mm, refinement = self.cfg.numerics.mesh_motion, self.cfg.mesh.refinement
+        options = []
+        if mm.stiffening < 4.0:
+            options.append(f"--set numerics.mesh_motion.stiffening="
+                           f"{min(max(2 * mm.stiffening, 1.0), 4.0):g}")
+        if mm.kind != "winslow":
+            options.append("--set numerics.mesh_motion.kind=winslow")
+        if refinement < 6:
+            options.append(f"--set mesh.refinement={refinement + 1} (a finer mesh)")
+        return ("the mesh motion and the mesh are the case's own, which resume keeps (it "
+                "would fold again): run the case again with "
+                + (" or ".join(options) if options else "a finer mesh near that point"))
 
     PENETRATION_WARNING = 0.1   # of the widest rest gap: the penalty is too soft
 
@@ -721,17 +734,3 @@ def _clock(seconds: float) -> str:
 def _report(value: float) -> float:
     """Values below 1e-10 in magnitude are reported as 0, as in the paper's tables."""
     return 0.0 if abs(value) < 1e-10 else float(value)
-
-
-def _write_config(cfg, outdir: Path, comm) -> None:
-    """config.yaml, the resolved case, by rank 0; a failure reaches every rank (none waits)."""
-    error = None
-    if comm.rank == 0:
-        try:
-            outdir.mkdir(parents=True, exist_ok=True)
-            atomic.write_text(outdir / "config.yaml", cfg.to_yaml())
-        except OSError as e:
-            error = atomic.describe(e, outdir / "config.yaml")
-    error = comm.bcast(error, root=0)
-    if error is not None:
-        raise OutputError(error)

@@ -12,6 +12,6 @@ for method in new default; do
   $FSI run "configs/seed_$method.yaml" -o "results/demo/seed_$method" --overwrite
 done
 $FSI report results/demo/seed_new results/demo/seed_default
-$FSI paraview results/demo/seed_new
+$FSI paraview results/demo/seed_new --times 1 5 10
 echo "demo: open results/demo/seed_new/report.html (or report.md); fields.xdmf opens in"
 echo "      ParaView (Warp By Vector with 'displacement' shows the deformed configuration)"

@@ -7,7 +7,7 @@ usage: .venv/bin/python scripts/fsi3_runs_figure.py OUT.png FOLDER=LABEL [FOLDER
 import sys
 from pathlib import Path
 
-from fsi_contact import bench
+from fsi_contact.studies import bench
 
 
 def main(argv: list[str]) -> None:

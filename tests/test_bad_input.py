@@ -81,7 +81,6 @@ CORPUS = [
      "time.adaptive"),
     ("interface_coarser", None, ["--set", "mesh.size_interface=0.01"],
      "mesh.size_interface"),
-    ("interval_past_end", None, ["--set", "output.interval=20"], "output.interval"),
     ("dt_min_above_dt_max", None, ["--set", "time.dt_min=0.1", "--set", "time.dt_max=0.01"],
      "time.dt_min"),
     ("restart_and_case", None, ["--restart", "{run}"], "do not give CASE.yaml"),
@@ -94,7 +93,14 @@ CORPUS = [
     ("list_config", "- scene\n- time\n", [], "not a case config"),
     ("mesh_file_as_config", "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 2 1 2\n", [],
      "not a case config"),
+    ("not_utf8", "\udcff\udcfe" + "scene: two_leaflets\n", [], "not a text file in UTF-8"),
+    ("empty_file", "\n\n", [], "is empty"),
+    ("comments_only", "# my case\n  # nothing yet\n", [], "is empty"),
     ("folder_exists", None, ["-o", "{run}"], "holds an earlier run"),
+    ("folder_not_a_run", None, ["-o", "{tmp}"], "-o {tmp}: not a run folder"),
+    ("overwrite_not_a_run", None, ["-o", "{tmp}", "--overwrite"],
+     "-o {tmp}: not a run folder"),
+    ("overwrite_here", None, ["-o", ".", "--overwrite"], "-o .: not a run folder"),
     ("output_is_a_file", None, ["-o", "{file}"], "exists and is not a folder"),
     ("output_under_a_file", None, ["-o", "{file}/out"], "-o {file}/out: "),
     ("output_unwritable", None, ["-o", "/proc/fsi-contact/out"], "-o /proc/fsi-contact/out"),
@@ -110,7 +116,9 @@ CORPUS = [
 # other commands: (id, argv with placeholders, expected)
 COMMANDS = [
     ("mesh_of_the_wrong_kind", ["mesh", "{cfg}", "-o", "{tmp}/mesh.txt"], "-o {tmp}/mesh.txt"),
-    ("resume_without_checkpoint", ["resume", "{run}"], "no checkpoint to resume from"),
+    ("resume_finished", ["resume", "{run}"], "the run is finished (it reached t = 0.02 s"),
+    ("resume_without_checkpoint", ["resume", "{nocheckpoint}"], "no checkpoint to resume from"),
+    ("resume_a_folder_with_a_config", ["resume", "{configured}"], "not a run folder"),
     ("resume_not_a_run", ["resume", "{tmp}"], "not a run folder"),
     ("resume_missing", ["resume", "{tmp}/nothing"], "no such run folder"),
     ("resume_changes_the_case", ["resume", "{stopped}", "--set", "geometry.gap=0.003"],
@@ -118,13 +126,15 @@ COMMANDS = [
     ("resume_before_checkpoint", ["resume", "{stopped}", "--set", "time.end=0.005"],
      "time.end"),
     ("paraview_not_a_run", ["paraview", "{tmp}"], "not a run folder"),
+    ("paraview_a_folder_with_fields", ["paraview", "{configured}"], "not a run folder"),
     ("report_not_a_run", ["report", "{tmp}"], "not a run folder"),
+    ("report_a_folder_with_tables", ["report", "{configured}"], "not a run folder"),
 ]
 
 
 @pytest.fixture(scope="module")
 def finished(tmp_path_factory):
-    """A finished run (no checkpoint) and a stopped one (with a checkpoint)."""
+    """Two finished runs (one with checkpoints on the way, each with a final one)."""
     root = tmp_path_factory.mktemp("runs")
     assert cli.main(["run", str(CONFIGS / "seed_new.yaml"), "-o", str(root / "run"),
                      *SHORT]) == 0
@@ -132,6 +142,21 @@ def finished(tmp_path_factory):
     assert cli.main(["run", str(CONFIGS / "seed_new.yaml"), "-o", str(stopped), *SHORT,
                      "--set", "output.checkpoint_interval=0.01"]) == 0
     return root / "run", stopped
+
+
+@pytest.fixture
+def lookalikes(tmp_path, finished):
+    """Folders that look like runs but no run made: a run's files copied without its
+    marker; a run folder whose checkpoints are gone (written before final checkpoints)."""
+    run, _ = finished
+    configured = tmp_path / "copied"
+    shutil.copytree(run, configured)
+    (configured / ".fsi-contact").unlink()
+    nocheckpoint = tmp_path / "nocheckpoint"
+    shutil.copytree(run, nocheckpoint)
+    shutil.rmtree(nocheckpoint / "checkpoints")
+    (nocheckpoint / "summary.json").write_text('{"status": "stopped"}')
+    return {"configured": configured, "nocheckpoint": nocheckpoint}
 
 
 def snapshot(*folders):
@@ -168,7 +193,7 @@ def test_bad_run_input(name, text, args, expected, tmp_path, finished, capsys, m
     if text is None:
         cfg = CONFIGS / "seed_new.yaml"
     elif text:
-        cfg.write_text(text)
+        cfg.write_bytes(text.encode("utf-8", "surrogateescape"))   # bytes as given
     values = {"cfg": cfg, "out": tmp_path / "out", "tmp": tmp_path, "run": run,
               "file": tmp_path / "file"}
     argv = ["run"] + ([] if text == "" else [str(cfg)]) + SHORT + expand(args, values)
@@ -179,11 +204,12 @@ def test_bad_run_input(name, text, args, expected, tmp_path, finished, capsys, m
 
 
 @pytest.mark.parametrize("name, args, expected", COMMANDS, ids=[c[0] for c in COMMANDS])
-def test_bad_command(name, args, expected, tmp_path, finished, capsys, monkeypatch):
+def test_bad_command(name, args, expected, tmp_path, finished, lookalikes, capsys,
+                     monkeypatch):
     monkeypatch.chdir(tmp_path)
     run, stopped = finished
     values = {"cfg": CONFIGS / "seed_new.yaml", "tmp": tmp_path, "run": run,
-              "stopped": stopped}
+              "stopped": stopped, **lookalikes}
     check(expand(args, values), expected.format(**values), capsys, [tmp_path, run, stopped])
 
 

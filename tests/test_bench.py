@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from fsi_contact import bench
-from fsi_contact import workprecision as wp
+from fsi_contact.studies import bench, runs
+from fsi_contact.studies import workprecision as wp
+from fsi_contact.studies.references import TUREK_HRON
 
-FSI3 = bench.TUREK_HRON["fsi3"]
+FSI3 = TUREK_HRON["fsi3"]
 STEPS = 100
 
 
@@ -28,7 +29,7 @@ def fake_run(root, name, end=6.0, growth=0.0, scale=1.0, status="finished", leve
     folder = root / name
     folder.mkdir(parents=True)
     t = np.arange(0.0, end + 1e-12, 1e-3)
-    values = values or bench.TUREK_HRON[case].values
+    values = values or TUREK_HRON[case].values
     cols = {n: _signal(p, t, growth, scale) for n, p in values.items()}
     with open(folder / "series.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -42,8 +43,8 @@ def fake_run(root, name, end=6.0, growth=0.0, scale=1.0, status="finished", leve
         w = csv.writer(f)
         w.writerow([f"seconds_{p}" for p in wp.TIME_PARTS])
         w.writerows([[0.1] * len(wp.TIME_PARTS)] * STEPS)
-    wp_case = wp.Case(name, "bench", "config", level, ())
-    rec = wp.Record(case, wp_case, status, "" if status == "finished" else "stopped at t = 3 s",
+    wp_case = runs.Case(name, "bench", "config", level, ())
+    rec = runs.Record(case, wp_case, status, "" if status == "finished" else "stopped at t = 3 s",
                     44100, STEPS, 0, 2 * STEPS, 60.0, 50.0, 1.0, {}, folder)
     return bench.Run(case, level, "config", "", rec)
 
@@ -106,7 +107,7 @@ def test_a_steady_case_against_its_published_values(tmp_path):
     folder = tmp_path / "runs" / "csm2" / "level_0"
     folder.mkdir(parents=True)
     (folder / "quantities.csv").write_text("t_s,ux_A_m,uy_A_m\n0.5,0,0\n1,-0.47369e-3,-16.97e-3\n")
-    rec = wp.Record("csm2", wp.Case("level 0", "bench", "config", 0, ()), "finished", "", 730,
+    rec = runs.Record("csm2", runs.Case("level 0", "bench", "config", 0, ()), "finished", "", 730,
                     4, 0, 24, 1.7, 0.1, 1.0, {}, folder)
     plan = bench.Plan(cases=("csm2",), levels=(0,))
     md = bench.report(tmp_path, plan, [bench.Run("csm2", 0, "config", "", rec)], "cmd")
@@ -116,7 +117,7 @@ def test_a_steady_case_against_its_published_values(tmp_path):
     assert "| 0.00% |" in rows[1]
     empty = tmp_path / "empty"
     empty.mkdir()
-    assert bench.analyse(bench.TUREK_HRON["csm2"], empty).values == {}
+    assert bench.analyse(TUREK_HRON["csm2"], empty).values == {}
 
 
 def test_bad_plans_are_one_clear_error():
@@ -134,13 +135,13 @@ def test_a_child_run_does_not_inherit_an_enclosing_mpirun(monkeypatch):
     monkeypatch.setenv("OMPI_COMM_WORLD_RANK", "0")
     monkeypatch.setenv("PMIX_RANK", "0")
     monkeypatch.setenv("OMPI_ALLOW_RUN_AS_ROOT", "1")
-    env = wp.child_environment()
+    env = runs.child_environment()
     assert "OMPI_COMM_WORLD_RANK" not in env and "PMIX_RANK" not in env
     assert env["OMPI_ALLOW_RUN_AS_ROOT"] == "1" and env["PYTHONPATH"]
 
 
 def test_every_published_value_names_its_source_and_periodic_ones_are_complete():
-    for name, bm in bench.TUREK_HRON.items():
+    for name, bm in TUREK_HRON.items():
         assert "doi:10.1007/3-540-34596-5_15" in bm.source, name
         assert (bm.window is not None) == (name in ("cfd3", "csm3", "fsi2", "fsi3")), name
         for pub in [*bm.values.values(), *bm.refined.values()]:
@@ -152,7 +153,7 @@ def test_every_published_value_names_its_source_and_periodic_ones_are_complete()
 def test_each_case_with_a_refined_set_is_tabled_against_it_under_its_own_source(tmp_path):
     """FSI2 has a refined set too (FEATFLOW level 4+0): a run that gives it back has errors
     ~0 there and not against 2006, and the heading names FSI2's source, not FSI3's."""
-    fsi2 = bench.TUREK_HRON["fsi2"]
+    fsi2 = TUREK_HRON["fsi2"]
     runs = [fake_run(tmp_path, "fsi2", case="fsi2", values=fsi2.refined)]
     md = bench.report(tmp_path, bench.Plan(cases=("fsi2",), levels=(0,)), runs,
                       "fsi-contact bench turek --cases fsi2").read_text()
@@ -170,19 +171,19 @@ def test_runs_from_earlier_commands_in_the_folder_join_the_report(tmp_path):
     earlier command's runs too (read from their benchmark.json, never run again)."""
     scene = bench._scene("fsi3", bench.Plan(cases=("fsi3",)))
     for level, dt in ((1, 0.001), (0, 0.0005), (0, 0.001)):
-        case = wp.Case(f"level {level} dt={dt:g}", "bench", f"dt={dt:g}", level, ())
+        case = runs.Case(f"level {level} dt={dt:g}", "bench", f"dt={dt:g}", level, ())
         run = fake_run(tmp_path / "made", f"{level}_{dt}", level=level)
-        folder = wp.run_folder(tmp_path, scene, case)
+        folder = runs.run_folder(tmp_path, scene, case)
         folder.parent.mkdir(parents=True, exist_ok=True)
         run.record.folder.rename(folder)
         run.record.folder, run.record.case = folder, case
-        wp._write_record(run.record, folder / "benchmark.json")
-    runs = bench.collect(tmp_path, bench.Plan(cases=("fsi3",), levels=(0,)), [])
-    assert [(r.level, r.time) for r in runs] == [(0, "dt=0.001"), (0, "dt=0.0005"),
+        runs._write_record(run.record, folder / "benchmark.json")
+    collected = bench.collect(tmp_path, bench.Plan(cases=("fsi3",), levels=(0,)), [])
+    assert [(r.level, r.time) for r in collected] == [(0, "dt=0.001"), (0, "dt=0.0005"),
                                                   (1, "dt=0.001")]   # coarse to fine
-    assert all(r.record.status == "finished" and r.record.steps == STEPS for r in runs)
-    analyses = {id(r): bench.analyse(FSI3, r.record.folder) for r in runs}
-    studies = [row.split("|")[1:3] for row in bench.convergence_rows(runs, analyses)
+    assert all(r.record.status == "finished" and r.record.steps == STEPS for r in collected)
+    analyses = {id(r): bench.analyse(FSI3, r.record.folder) for r in collected}
+    studies = [row.split("|")[1:3] for row in bench.convergence_rows(collected, analyses)
                if row.startswith(("| space", "| time"))]
     assert [s[0].strip() for s in studies] == ["space", "time"]
     assert "dt=0.001 -> dt=0.0005, level 0" in studies[1][1]

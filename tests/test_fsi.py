@@ -16,13 +16,13 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi_contact import config
-from fsi_contact.bench import TUREK_HRON
 from fsi_contact.io import checkpoint
 from fsi_contact.mesh import build_mesh
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
 from fsi_contact.simulation import ErrorNorm, MeshFolds, Simulation, SimulationStopped
 from fsi_contact.solver import NewtonSolver, linear_solver
+from fsi_contact.studies.references import TUREK_HRON
 from fsi_contact.tags import CELL_TAGS, FACET_TAGS
 from fsi_contact.timestepping import Stepper, StepperSettings, bdf_coefficients
 

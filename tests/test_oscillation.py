@@ -139,7 +139,7 @@ def test_coarse_steps_long_before_a_flutter_do_not_alias_it():
 
 
 def test_the_report_says_the_flutter_and_whether_it_is_resolved():
-    from fsi_contact.report import flutter_section
+    from fsi_contact.studies.report import flutter_section
 
     t, force = _flutter(5e-4)
     coarse = oscillation.resolution_note(t, force, np.full(t.size, 5e-4), np.full(t.size, 2),

@@ -95,7 +95,7 @@ def test_tables_have_every_column_with_finite_values(short_runs):
 
 
 def test_report_writes_every_file(short_runs):
-    from fsi_contact.report import report
+    from fsi_contact.studies.report import report
 
     paths = report([short_runs["new"], short_runs["default"]])
     for path in paths:
@@ -176,7 +176,8 @@ def test_a_table_of_an_earlier_version_is_continued_with_its_own_columns(tmp_pat
     """A checkpoint written before solver.csv gained columns (contact force, the inlet's
     energy) resumes: the file keeps its header and goes on with those columns; a file with
     a column this run does not know is refused."""
-    from fsi_contact.io.outputs import CsvTable, ResumeError
+    from fsi_contact.errors import OutputError as ResumeError
+    from fsi_contact.io.tables import CsvTable
 
     path = tmp_path / "solver.csv"
     path.write_text("step,t_s\n1,0.1\n2,0.2\n")

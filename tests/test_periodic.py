@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fsi_contact.periodic import fundamental, periodic_stats, upward_crossings
+from fsi_contact.studies.periodic import fundamental, periodic_stats, upward_crossings
 
 
 def test_a_sine_with_offset_and_a_harmonic_gives_its_mean_amplitude_and_frequency():

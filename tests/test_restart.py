@@ -246,7 +246,8 @@ def test_wall_clock_checkpoints_keep_the_newest_two(tmp_path):
                                                   "output.checkpoint_wall_minutes=1e-9"])
     Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True).run()
     files = checkpoint.existing(tmp_path)
-    assert [p.name for p in files] == ["step_00000008.h5", "step_00000009.h5"]  # every step
+    # one at every step, and the final one (at the end, step 10): the newest two kept
+    assert [p.name for p in files] == ["step_00000009.h5", "step_00000010.h5"]
     assert not list((tmp_path / "checkpoints").glob(".*"))          # no temporary left
 
 

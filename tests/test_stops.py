@@ -26,7 +26,8 @@ from .conftest import CONFIGS
 from .test_restart import assert_same_run
 
 CASE = CONFIGS / "seed_new.yaml"
-LONG = ["--set", "time.end=2.0", "--set", "output.interval=0.1"]    # never reached
+# a run that cannot end before the test stops it, however fast the machine
+LONG = ["--set", "time.end=1000", "--set", "output.interval=0.1"]
 REFERENCE = ["time.end=1.0", "output.interval=0.1"]                 # contact from 0.91 s
 
 
@@ -168,12 +169,12 @@ def test_a_run_outlives_its_closed_terminal(cli_env, tmp_path):
 
 
 def test_a_benchmark_passes_its_stop_on_to_the_run(cli_env, tmp_path):
-    """workprecision.run_child: a SIGTERM to the benchmark (or its wall-time limit) reaches
+    """runs.run_child: a SIGTERM to the benchmark (or its wall-time limit) reaches
     the run as SIGTERM and is waited for, so the run checkpoints (subprocess.run kills it
     with SIGKILL, which loses that; and a run orphaned by a killed benchmark lost its pipe)."""
     import threading
 
-    from fsi_contact import workprecision
+    from fsi_contact.studies import runs
 
     outdir = tmp_path / "run"
     cmd = cli("run", CASE, "-o", outdir, "--set", "time.end=30", "--set", "output.interval=1")
@@ -185,8 +186,8 @@ def test_a_benchmark_passes_its_stop_on_to_the_run(cli_env, tmp_path):
         os.kill(os.getpid(), signal.SIGTERM)      # as `kill <benchmark pid>`
 
     threading.Thread(target=stop_when_running, daemon=True).start()
-    with pytest.raises(workprecision.Stopped):
-        workprecision.run_child(cmd, limit_s=300.0)
+    with pytest.raises(runs.Stopped):
+        runs.run_child(cmd, limit_s=300.0)
     summary = json.loads((outdir / "summary.json").read_text())
     assert summary["status"] == "interrupted" and "SIGTERM" in summary["message"]
     assert 0 < summary["t_s"] < 30
@@ -248,8 +249,8 @@ for path in sys.argv[1:]:
     times = list(reader.TimestepValues) if reader.TimestepValues else []
     for t in times or [0.0]:
         reader.UpdatePipeline(t)
-        data = sm.Fetch(reader).GetBlock(0)
-        piece = data.GetPiece(0)
+        data = sm.Fetch(reader)          # one grid with every field (fields_NNNNN.xmf)
+        piece = data if data.IsA("vtkUnstructuredGrid") else data.GetBlock(0).GetPiece(0)
         assert piece.GetNumberOfPoints() > 0, (path, t)
         assert piece.GetPointData().GetArray("velocity") is not None, (path, t)
     print("read", path, len(times))
@@ -265,7 +266,7 @@ def test_kills_at_random_moments_leave_readable_outputs_that_resume(cli_env, tmp
     after it, to the uninterrupted numbers."""
     seed = int(os.environ.get("KILL_SEED", time.time_ns() % 10_000))
     rng = random.Random(seed)
-    every_step = ["--set", "time.end=2.0", "--set", "output.interval=0.01",
+    every_step = ["--set", "time.end=1000", "--set", "output.interval=0.01",
                   "--set", "output.checkpoint_interval=0.07"]
     folders = []
     for k, how in enumerate(("time", "write", "time on 2 ranks")):
@@ -342,12 +343,12 @@ def test_overwrite_keeps_the_old_run_until_the_new_one_has_started(cli_env, tmp_
     short = ["--set", "time.end=0.02", "--set", "output.interval=0.01"]
     assert subprocess.run(cli("run", CASE, "-o", outdir, *short), env=cli_env,
                           capture_output=True).returncode == 0
-    (outdir / "precious.txt").write_text("earlier result")
-    before = sorted(p.relative_to(outdir) for p in outdir.rglob("*"))
+    before = {p.relative_to(outdir): p.read_bytes() if p.is_file() else None
+              for p in outdir.rglob("*")}
 
     def untouched():
-        assert sorted(p.relative_to(outdir) for p in outdir.rglob("*")) == before
-        assert (outdir / "precious.txt").read_text() == "earlier result"
+        assert {p.relative_to(outdir): p.read_bytes() if p.is_file() else None
+                for p in outdir.rglob("*")} == before
         assert [p.name for p in tmp_path.iterdir()] == ["run"]        # nothing left aside
 
     # a failure found only once set-up is under way (PETSc reads its options)
@@ -369,5 +370,45 @@ def test_overwrite_keeps_the_old_run_until_the_new_one_has_started(cli_env, tmp_
     r = subprocess.run(cli("run", CASE, "-o", outdir, "--overwrite", *short),
                        capture_output=True, text=True, env=cli_env)
     assert r.returncode == 0, r.stderr
-    assert not (outdir / "precious.txt").exists()
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
+    assert (outdir / "summary.json").read_text() != before[Path("summary.json")].decode()
+
+
+def test_overwrite_never_deletes_what_a_run_did_not_write(cli_env, tmp_path):
+    """--overwrite replaces a run's own folder only: a user's file put into it, a folder no
+    run made, the folder the user works in or the one holding the case are refused with
+    one line, and nothing in them changes."""
+    run = tmp_path / "run"
+    short = ["--set", "time.end=0.02", "--set", "output.interval=0.01"]
+    assert subprocess.run(cli("run", CASE, "-o", run, *short), env=cli_env,
+                          capture_output=True).returncode == 0
+    (run / "notes.txt").write_text("mine")
+    thesis = tmp_path / "thesis"
+    thesis.mkdir()
+    (thesis / "thesis.tex").write_text("\\documentclass{article}")
+    here = tmp_path / "here"
+    here.mkdir()
+    shutil.copy(CASE, here / "case.yaml")
+    cases = [(run, ["-o", run], tmp_path, "holds notes.txt, which no fsi-contact command wrote"),
+             (thesis, ["-o", thesis], tmp_path, "not a run folder"),
+             (here, ["-o", "."], here, "-o .: not a run folder"),
+             (here, ["-o", here], tmp_path, "not a run folder")]
+    for folder, out, cwd, expected in cases:
+        before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+        r = subprocess.run(cli("run", here / "case.yaml" if folder is here else CASE, *out,
+                               "--overwrite", *short),
+                           capture_output=True, text=True, env=cli_env, cwd=cwd)
+        assert r.returncode == 2 and expected in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    # a run folder the user works in: not replaced from under them
+    (run / "notes.txt").unlink()
+    r = subprocess.run(cli("run", CASE, "-o", ".", "--overwrite", *short),
+                       capture_output=True, text=True, env=cli_env, cwd=run)
+    assert r.returncode == 2 and "the folder you are working in" in r.stderr, r.stderr
+    # the case being run inside the run folder it would replace
+    shutil.copy(CASE, run / "case.csv")            # a name a run writes, so not 'foreign'
+    r = subprocess.run(cli("run", run / "case.csv", "-o", run, "--overwrite", *short),
+                       capture_output=True, text=True, env=cli_env, cwd=tmp_path)
+    assert r.returncode == 2 and "holds the case being run" in r.stderr, r.stderr
+    assert (run / "case.csv").is_file()

@@ -10,7 +10,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from fsi_contact import stress
+from fsi_contact.io import run_folder
+from fsi_contact.studies import stress
 
 from .conftest import BIN, CONFIGS
 
@@ -276,6 +277,7 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
     assert [c.name for c in extra] == ["baseline", "baseline__dt-0.001", "baseline__dt-0.0005"]
     assert [json.loads(c.resolved)["time"]["dt"] for c in extra] == [0.002, 0.001, 0.0005]
     names = [*(c.name for c in extra), "baseline__dt-0.00025", "baseline__dt-0.000125"]
+    run_folder.mark(tmp_path, run_folder.STRESS)         # a map an earlier command made
     for name, f in zip(names, frequencies, strict=False):
         _done_cell(tmp_path / "cells" / name, f)
     for rtol, f in zip(stress.RTOL_CHECK, rtol_frequencies, strict=False):
@@ -313,6 +315,7 @@ def test_a_second_stress_run_in_the_same_folder_is_refused(tmp_path, cli_env):
 
     out = tmp_path / "map"
     out.mkdir()
+    run_folder.mark(out, run_folder.STRESS)
     (out / ".stress-running").write_text(f"{os.getpid()}\n")      # a live process
     p = _stress(out, "--sweep", "time.dt=0.01", env=cli_env)
     assert p.returncode == 2 and f"process {os.getpid()}" in p.stderr

@@ -9,7 +9,6 @@ alone: it is recorded (WriteFailures) and the time loop stops every rank togethe
 from __future__ import annotations
 
 import contextlib
-import csv
 import logging
 import os
 import sys
@@ -19,9 +18,11 @@ from pathlib import Path
 import numpy as np
 from dolfinx import fem
 
-from ..errors import FsiContactError
-from .atomic import describe, fsync_file, remove_leftovers, replace, temporary_name
+from ..errors import OutputError
+from .atomic import fsync_file, remove_leftovers, replace, temporary_name
+from .failures import WriteFailures
 from .gathered import GatheredMesh, NodalValues
+from .terminal import on_a_terminal
 from .xdmf_index import Entry, Item, Mesh, XdmfIndex, dataset_name
 
 
@@ -30,20 +31,6 @@ def quiet_compiler_logs() -> None:
     FFCx installs a stderr handler on the root logger and the C build logs at INFO."""
     for handler in logging.getLogger().handlers:
         handler.setLevel(logging.WARNING)
-
-
-class WriteFailures:
-    """The first failed write of a run (full disk, folder gone, ...). Rank 0 writes the text
-    outputs alone, so it must not raise there (the other ranks would wait for it in the next
-    collective call): it records the failure, writes nothing more, and the time loop stops
-    every rank together at its next safe point."""
-
-    def __init__(self):
-        self.first: str | None = None
-
-    def record(self, error: OSError, path) -> None:
-        if self.first is None:
-            self.first = describe(error, path)
 
 
 class RunLog:
@@ -81,7 +68,7 @@ class RunLog:
         if self.comm.rank != 0 or self.quiet:
             return
         now = time.monotonic()
-        if sys.stdout.isatty():
+        if on_a_terminal():
             self._terminal(lambda: (sys.stdout.write("\r" + line[:150].ljust(150)),
                                     sys.stdout.flush()))
             self._progress_open = not self.quiet
@@ -115,77 +102,6 @@ class RunLog:
         self._end_progress()
         if self.file:
             self._drop()
-
-
-class CsvTable:
-    """A CSV file with a fixed header, one flushed row per call (rank 0). Numbers are
-    written at full precision (they round-trip to the same double).
-
-    `resume_at`: continue a file written by an earlier run of the same case, cut back to
-    that many bytes (what it held at the checkpoint): rows written after the checkpoint
-    are written again by the resumed run, so none is missing and none is doubled. A file
-    with fewer columns (a checkpoint of an earlier version) goes on with its own."""
-
-    def __init__(self, path: Path, columns: list[str], comm,
-                 failures: WriteFailures | None = None, resume_at: int | None = None):
-        self.columns, self.path = columns, path
-        self.failures = failures or WriteFailures()
-        self.file = None
-        if comm.rank != 0:
-            return
-        try:
-            if resume_at is None:
-                self.file = open(path, "w", newline="")  # noqa: SIM115
-                self.writer = csv.writer(self.file)
-                self.writer.writerow(columns)
-            else:
-                self.file = open(path, "r+", newline="")  # noqa: SIM115
-                header = self.file.readline().rstrip("\r\n").split(",")
-                if header != columns:
-                    if not set(header) <= set(columns):
-                        raise ResumeError(f"{path}: its columns are not this run's")
-                    self.columns = header      # an earlier version's file: its own columns
-                self.file.seek(resume_at)
-                self.file.truncate()
-                self.writer = csv.writer(self.file)
-            self.file.flush()
-        except OSError as e:
-            self.failures.record(e, path)
-            self.file = None
-
-    def write(self, row: dict) -> None:
-        if self.file:
-            try:
-                self.writer.writerow([_fmt(row[c]) for c in self.columns])
-                self.file.flush()
-            except OSError as e:
-                self.failures.record(e, self.path)
-                self.close()
-
-    def size(self) -> int:
-        """Bytes written so far (rank 0; 0 elsewhere)."""
-        return self.file.tell() if self.file else 0
-
-    def close(self) -> None:
-        if self.file:
-            with contextlib.suppress(OSError):
-                self.file.close()
-            self.file = None
-
-
-class OutputError(FsiContactError):
-    """An output folder that cannot be written or continued (unwritable, not a run's)."""
-
-    exit_status = 2
-
-
-ResumeError = OutputError
-
-
-def _fmt(value) -> str:
-    if isinstance(value, float):
-        return repr(value + 0.0)     # + 0.0 turns -0.0 into 0; repr: shortest exact digits
-    return str(value)
 
 
 class FieldWriter:
@@ -227,7 +143,7 @@ class FieldWriter:
         else:
             self._run(lambda: self._resume(resume_count))
             if self.closed:
-                raise ResumeError(f"{self.path}: cannot be continued ({self.failures.first})")
+                raise OutputError(f"{self.path}: cannot be continued ({self.failures.first})")
             self.count = resume_count
 
     def _run(self, job) -> None:
@@ -306,7 +222,6 @@ class FieldWriter:
         name = f"t_{self.count:06d}.h5"
         key = dataset_name(t)
         self._h5(name, {f"Function/{n}/{key}": v for n, (_, v) in data.items()})
-        self.index.entries.append(Entry(t, f"fields/{name}", [
+        self.index.append(Entry(t, f"fields/{name}", [
             Item(n, center, v.shape, f"/Function/{n}/{key}") for n, (center, v) in
             data.items()]))
-        self.index.write()

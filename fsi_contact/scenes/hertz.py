@@ -25,7 +25,8 @@ from .gmsh_tools import add_physical_groups, midpoint, refine_towards, set_mesh_
 class Geometry:
     radius: float = spec(0.01, unit="m", gt=0.0, le=10.0, doc="cylinder radius R")
     block_width: float = spec(0.04, unit="m", gt=0.0, le=10.0, doc="half width of the block")
-    block_height: float = spec(0.04, unit="m", gt=0.0, le=10.0)
+    block_height: float = spec(0.04, unit="m", gt=0.0, le=10.0,
+                               doc="height of the block (its bottom is fixed)")
 
     def check(self, path: str) -> None:
         if self.block_width < 2 * self.radius:

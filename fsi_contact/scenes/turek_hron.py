@@ -24,14 +24,15 @@ from .gmsh_tools import add_physical_groups, midpoint, refine_towards, set_mesh_
 
 @dataclass(frozen=True)
 class Geometry:
-    channel_length: float = spec(2.5, unit="m", gt=0.0, le=100.0)
-    channel_height: float = spec(0.41, unit="m", gt=0.0, le=100.0)
+    channel_length: float = spec(2.5, unit="m", gt=0.0, le=100.0, doc="inlet to outlet")
+    channel_height: float = spec(0.41, unit="m", gt=0.0, le=100.0, doc="wall to wall")
     cylinder_x: float = spec(0.2, unit="m", gt=0.0, le=100.0, doc="centre")
     cylinder_y: float = spec(0.2, unit="m", gt=0.0, le=100.0, doc="centre")
-    cylinder_radius: float = spec(0.05, unit="m", gt=0.0, le=100.0)
+    cylinder_radius: float = spec(0.05, unit="m", gt=0.0, le=100.0, doc="the rigid cylinder")
     flag_length: float = spec(0.35, unit="m", gt=0.0, le=100.0,
                               doc="from the cylinder surface to point A")
-    flag_thickness: float = spec(0.02, unit="m", gt=0.0, le=100.0)
+    flag_thickness: float = spec(0.02, unit="m", gt=0.0, le=100.0,
+                                 doc="the elastic flag, centred on the cylinder's axis")
 
     def check(self, path: str) -> None:
         p = path or "geometry"

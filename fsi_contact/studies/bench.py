@@ -25,124 +25,18 @@ import csv
 import json
 import math
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from . import workprecision as wp
-from .errors import ConfigError
+from .. import config
+from ..errors import ConfigError
+from ..io.run_folder import BENCH, claim
+from ..io.tables import read_table
 from .periodic import PeriodicStats, periodic_stats
+from .references import TUREK_HRON, Benchmark, Published
+from .runs import CONFIGS, Case, Record, Scene, run_case, run_folder
+from .workprecision import breakdown
 
-
-@dataclass(frozen=True)
-class Published:
-    """A published benchmark value: steady, or mean +- amplitude [frequency]."""
-
-    value: float                         # the steady value, or the mean
-    amplitude: float | None = None
-    frequency: float | None = None       # Hz
-
-    @property
-    def periodic(self) -> bool:
-        return self.amplitude is not None
-
-    def describe(self) -> str:
-        if not self.periodic:
-            return f"{self.value:.5g}"
-        return f"{self.value:.5g} +- {self.amplitude:.5g} [{self.frequency:g}]"
-
-
-@dataclass(frozen=True)
-class Benchmark:
-    config: str
-    values: dict[str, Published]
-    source: str
-    window: float | None = None          # periodic: seconds analysed at the end of a run
-    start: float = 0.0                   # s of smooth start before the periodic motion
-    tolerance: float = 0.01              # periodic: largest drift of the periods' amplitude
-    refined: dict[str, Published] = field(default_factory=dict)   # a later, finer set
-    refined_source: str = ""
-
-    @property
-    def periodic(self) -> bool:
-        return self.window is not None
-
-
-P = Published
-T2006 = ("Turek & Hron (2006), 'Proposal for numerical benchmarking of fluid-structure "
-         "interaction ...', LNCSE 53, doi:10.1007/3-540-34596-5_15")
-FEATFLOW = "FEATFLOW benchmark pages (TU Dortmund), cfdbenchmarking/fsi_benchmark/fsi_tests"
-FEELPP = "Feel++ book, 04-learning/{}/Turek-Hron (reference rows)"
-# Checked by a helper against the sources named; the FEATFLOW pages were read for CFD1-2
-# and CSM1-3 (finest levels quoted), the FSI and CFD3 tables through the codes and papers
-# that tabulate the 2006 values, FSI2's refined row through a transcription of the page.
-TUREK_HRON: dict[str, Benchmark] = {
-    "cfd1": Benchmark("turek_hron_cfd1.yaml",
-                      {"drag_N_per_m": P(14.29), "lift_N_per_m": P(1.119)},
-                      f"{T2006}; {FEATFLOW} (level 6+0: 14.2929, 1.11905); "
-                      f"{FEELPP.format('CFD')}"),
-    "cfd2": Benchmark("turek_hron_cfd2.yaml",
-                      {"drag_N_per_m": P(136.7), "lift_N_per_m": P(10.53)},
-                      f"{T2006}; {FEATFLOW} (level 6+0: 136.700, 10.5343); "
-                      f"{FEELPP.format('CFD')}"),
-    "cfd3": Benchmark("turek_hron_cfd3.yaml",
-                      {"drag_N_per_m": P(439.45, 5.6183, 4.3956),
-                       "lift_N_per_m": P(-11.893, 437.81, 4.3956)},
-                      f"{T2006}; {FEELPP.format('CFD')}; NREL PVade docs "
-                      "(how_to_guides/benchmark.rst); FEATFLOW level 4+0 at dt = 5 ms, not "
-                      "converged in time (its dt = 10 ms row: 439.38 +- 5.4639 [4.3825]; both "
-                      "as quoted in solids4foam's CFD3 verification notes, not read on the "
-                      "FEATFLOW page itself; docs/turek-hron-references.md)",
-                      window=3.0, start=2.0),
-    "csm1": Benchmark("turek_hron_csm1.yaml",
-                      {"ux_A_m": P(-7.187e-3), "uy_A_m": P(-66.10e-3)},
-                      f"{T2006}; {FEATFLOW} (level 4+3: -7.18777e-3, -66.1029e-3); "
-                      f"{FEELPP.format('CSM')}"),
-    "csm2": Benchmark("turek_hron_csm2.yaml",
-                      {"ux_A_m": P(-0.469e-3), "uy_A_m": P(-16.97e-3)},
-                      f"{T2006}; {FEATFLOW} (level 4+3: -0.469006e-3, -16.9740e-3); "
-                      f"{FEELPP.format('CSM')}"),
-    "csm3": Benchmark("turek_hron_csm3.yaml",
-                      {"ux_A_m": P(-14.305e-3, 14.305e-3, 1.0995),
-                       "uy_A_m": P(-63.607e-3, 65.160e-3, 1.0995)},
-                      f"{T2006} (level 4+0, dt = 0.005 s); {FEELPP.format('CSM')}; coarser "
-                      "rows of the same table on the FEATFLOW page and in NREL PVade's docs",
-                      # released from rest, the undamped flag rings in its higher modes too:
-                      # its periods differ by about 1 % (measured 1.1 % for u_x(A), level 0)
-                      window=4.0, tolerance=0.02),
-    "fsi1": Benchmark("turek_hron_fsi1.yaml",
-                      {"ux_A_m": P(0.0227e-3), "uy_A_m": P(0.8209e-3),
-                       "drag_N_per_m": P(14.295), "lift_N_per_m": P(0.7638)},
-                      f"{T2006}; pyfsi/coconut examples/turek (evaluate_benchmark.py)"),
-    "fsi2": Benchmark("turek_hron_fsi2.yaml",
-                      {"ux_A_m": P(-14.58e-3, 12.44e-3, 3.8),
-                       "uy_A_m": P(1.23e-3, 80.6e-3, 2.0),
-                       "drag_N_per_m": P(208.83, 73.75, 3.8),
-                       "lift_N_per_m": P(0.88, 234.2, 2.0)},
-                      f"{T2006}; pyfsi/coconut examples/turek; NREL PVade docs",
-                      window=3.0, start=2.0,
-                      refined={"ux_A_m": P(-14.85e-3, 12.70e-3, 3.86),
-                               "uy_A_m": P(1.30e-3, 81.6e-3, 1.93),
-                               "drag_N_per_m": P(215.06, 77.65, 3.86),
-                               "lift_N_per_m": P(0.61, 237.8, 1.93)},
-                      refined_source="FEATFLOW level 4+0 (304,128 unknowns), dt = 0.5 ms, the "
-                      "page's finest FSI2 row (its FSI3 row at dt = 0.25 ms is the FSI3 set "
-                      "here); read in a public verification code's transcription of "
-                      f"{FEATFLOW}, not on the page itself"),
-    "fsi3": Benchmark("turek_hron_fsi3.yaml",
-                      {"ux_A_m": P(-2.69e-3, 2.53e-3, 10.9),
-                       "uy_A_m": P(1.48e-3, 34.38e-3, 5.3),
-                       "drag_N_per_m": P(457.3, 22.66, 10.9),
-                       "lift_N_per_m": P(2.22, 149.78, 5.3)},
-                      f"{T2006}; {FEELPP.format('FSI')}; solids4foam HronTurekFsi3 "
-                      "verification references", window=3.0, start=2.0,
-                      refined={"ux_A_m": P(-2.88e-3, 2.72e-3, 10.93),
-                               "uy_A_m": P(1.47e-3, 34.99e-3, 5.46),
-                               "drag_N_per_m": P(460.5, 27.74, 10.93),
-                               "lift_N_per_m": P(2.50, 153.91, 5.46)},
-                      refined_source="Turek et al. (2010), FEATFLOW level 4+0, dt = 0.25 ms "
-                      "(solids4foam verification references; Feel++ book: frequencies "
-                      "10.9 and 5.5)"),
-}
 STEADY = tuple(n for n, b in TUREK_HRON.items() if not b.periodic)
 LABELS = {"ux_A_m": ("u_x(A)", "m"), "uy_A_m": ("u_y(A)", "m"),
           "drag_N_per_m": ("drag", "N/m"), "lift_N_per_m": ("lift", "N/m")}
@@ -196,7 +90,7 @@ class Run:
     level: int
     time: str                    # "config", "dt=...", "rtol=..."
     variant: str                 # "" or CFD1's stabilisation
-    record: wp.Record
+    record: Record
 
 
 def _cases(plan: Plan):
@@ -218,18 +112,16 @@ def _cases(plan: Plan):
                         *(o.replace("/", "_").replace(" ", "") for o in plan.overrides))
                         if x)
                     over = (f"mesh.refinement={level}", *tover, *vover, *plan.overrides)
-                    yield name, level, tlabel, vlabel, wp.Case(label, "bench", tlabel, level,
+                    yield name, level, tlabel, vlabel, Case(label, "bench", tlabel, level,
                                                                over)
 
 
-def _scene(name: str, plan: Plan) -> wp.Scene:
+def _scene(name: str, plan: Plan) -> Scene:
     """The case as workprecision's runner sees it (output overrides, quantity extraction)."""
-    from . import config
-
     bm = TUREK_HRON[name]
     base = ["output.fields=false", "output.tables=false"]
     if bm.periodic:
-        end = plan.end or config.load(wp.CONFIGS / bm.config).time.end
+        end = plan.end or config.load(CONFIGS / bm.config).time.end
         base += ["output.series=true", f"output.interval={end}"]
         if plan.end:
             base.append(f"time.end={plan.end}")
@@ -237,29 +129,27 @@ def _scene(name: str, plan: Plan) -> wp.Scene:
     def qois(folder: Path) -> dict[str, float]:
         return flatten(analyse(bm, folder, plan.window, plan.tolerance))
 
-    dummy = wp.Case("", "bench", "", 0, ())
-    return wp.Scene(name, bm.config, tuple(base), qois, (), dummy, ())
+    dummy = Case("", "bench", "", 0, ())
+    return Scene(name, bm.config, tuple(base), qois, (), dummy, ())
 
 
 def run_all(out: Path, plan: Plan, say=print) -> list[Run]:
-    from . import config
-
     plan.check()
     planned = list(_cases(plan))
     scenes = {name: _scene(name, plan) for name in plan.cases}
     for name, _, _, _, case in planned:           # bad overrides: one line before any run
-        config.load(wp.CONFIGS / TUREK_HRON[name].config, [*scenes[name].base,
+        config.load(CONFIGS / TUREK_HRON[name].config, [*scenes[name].base,
                                                             *case.overrides])
     launcher = () if plan.ranks == 1 else (shutil.which("mpirun") or "mpirun", "-n",
                                            str(plan.ranks))
     runs = []
     for name, level, tlabel, vlabel, case in planned:
-        folder = wp.run_folder(out, scenes[name], case)
+        folder = run_folder(out, scenes[name], case)
         done = folder / "benchmark.json"
         if not done.is_file() or (plan.rerun and
                                   json.loads(done.read_text())["status"] != "finished"):
             say(f"  {name:5s} {case.label:24s} running (one row per step in {folder}/solver.csv)")
-        rec = wp.run_case(scenes[name], case, out, plan.limit_s, say, launcher, plan.rerun)
+        rec = run_case(scenes[name], case, out, plan.limit_s, say, launcher, plan.rerun)
         runs.append(Run(name, level, tlabel, vlabel, rec))
     return runs
 
@@ -282,13 +172,13 @@ def analyse(bm: Benchmark, folder: Path, window: float | None = None,
     default to the benchmark's own."""
     if not bm.periodic:
         path = folder / "quantities.csv"
-        q = wp.read_table(path) if path.is_file() else {}
+        q = read_table(path) if path.is_file() else {}
         if not q or "t_s" not in q:
             return Analysis({}, note="no quantities written")
         return Analysis({n: float(q[n][-1]) for n in bm.values if n in q},
                         float(q["t_s"][-1]))
     path = folder / "series.csv"
-    s = wp.read_table(path) if path.is_file() else {}
+    s = read_table(path) if path.is_file() else {}
     if not s or s["t_s"].size < 8:
         return Analysis({}, note="no series written (output.series)")
     window, tolerance = window or bm.window, tolerance or bm.tolerance
@@ -341,11 +231,11 @@ def _pct(x: float) -> str:
     return "-" if not math.isfinite(x) else f"{x:.2%}"
 
 
-def _status(r: wp.Record) -> str:
+def _status(r: Record) -> str:
     return r.status if r.status == "finished" else f"{r.status}: {r.message}"
 
 
-def _cost(r: wp.Record) -> list[str]:
+def _cost(r: Record) -> list[str]:
     wall = r.seconds_process
     return [f"{r.steps}", f"{r.newton}", _fmt(wall, 4)]
 
@@ -545,7 +435,7 @@ def report(out: Path, plan: Plan, runs: list[Run], command: str) -> Path:
                 f"{c.upper()}: {TUREK_HRON[c].refined_source}" for c in refined), ""]
             lines += periodic_rows(runs, analyses, refined=True)
         lines += ["", "Where the time goes (shares of the time loop, solver.csv):", "",
-                  *wp.breakdown([r.record for r in runs if TUREK_HRON[r.case].periodic])]
+                  *breakdown([r.record for r in runs if TUREK_HRON[r.case].periodic])]
         for c in cases:
             if TUREK_HRON[c].periodic:
                 png = figure_for(out, c, [r for r in runs if r.case == c])
@@ -593,7 +483,7 @@ def last_periods_figure(folders: list[Path], labels: list[str], png: Path,
     fig, axes = plt.subplots(1, len(folders), figsize=(4.2 * len(folders) + 0.8, 3.6),
                              sharey=True, squeeze=False)
     for ax, folder, label in zip(axes[0], folders, labels, strict=True):
-        s = wp.read_table(folder / "series.csv")
+        s = read_table(folder / "series.csv")
         t, y = s["t_s"], s[quantity]
         f = published.frequency if published and published.frequency else \
             periodic_stats(t, y, periods=None).frequency
@@ -630,9 +520,9 @@ def collect(out: Path, plan: Plan, runs: list[Run]) -> list[Run]:
         for done in sorted((out / "runs" / name).glob("*/benchmark.json")):
             if done.parent.resolve() in have:
                 continue
-            case = wp.Case(**{k: (tuple(v) if k == "overrides" else v)
+            case = Case(**{k: (tuple(v) if k == "overrides" else v)
                               for k, v in json.loads(done.read_text())["case"].items()})
-            rec = wp.run_case(scene, case, out, plan.limit_s)      # read, not run
+            rec = run_case(scene, case, out, plan.limit_s)      # read, not run
             variant = next((k for k in STABILISATIONS if case.label.endswith(k)), "")
             found.append(Run(name, int(case.parameter), case.method, variant, rec))
     order = {n: i for i, n in enumerate(TUREK_HRON)}
@@ -646,7 +536,7 @@ def collect(out: Path, plan: Plan, runs: list[Run]) -> list[Run]:
 
 
 def benchmark(out: Path, plan: Plan, command: str, say=print) -> Path:
-    out.mkdir(parents=True, exist_ok=True)
+    claim(out, BENCH)                     # new, empty, or a benchmark's own
     runs = collect(out, plan, run_all(out, plan, say))
     md = report(out, plan, runs, command)
     (out / "plan.json").write_text(json.dumps(plan.__dict__, indent=1, default=list) + "\n")

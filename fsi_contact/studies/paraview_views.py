@@ -1,12 +1,14 @@
-"""ParaView views of a run (Figure 2 style): `pvbatch paraview_views.py OUTDIR [T ...]`.
+"""ParaView views of a run (Figure 2 style): `pvbatch paraview_views.py OUTDIR T [T ...]`.
 
-Opens OUTDIR/fields.xdmf, warps the mesh by `displacement` and saves, for each time T
-(default 1, 5, 10 s where written), the flow coloured by speed and the leaflets by von
-Mises. Rendering needs an X server: `fsi-contact paraview OUTDIR` runs this under xvfb-run.
-This file runs inside ParaView's own Python (pvbatch), not in the package.
+Opens OUTDIR/fields.xdmf, warps the mesh by `displacement` and saves, for each time T, the
+flow coloured by speed and the structure by von Mises (what the run wrote of them; the
+displacement's magnitude if neither). Rendering needs an X server: `fsi-contact paraview
+OUTDIR` runs this under xvfb-run. This file runs inside ParaView's own Python (pvbatch),
+not in the package.
 
-dolfinx writes every function as its own grid, which ParaView reads as separate pieces of
-one data set; the pieces share the mesh, so their arrays are gathered onto one grid here.
+fsi-contact's index gives one grid with every field; an index that lists each field as its
+own grid (as dolfinx and earlier versions write them) reads as separate pieces of one data
+set, which share the mesh, so their arrays are gathered onto one grid here.
 """
 
 import os
@@ -34,6 +36,8 @@ def gathered(reader, t):
     """One grid carrying every point and cell array written at time t."""
     reader.UpdatePipeline(t)
     data = sm.Fetch(reader)
+    if data.IsA("vtkUnstructuredGrid"):            # every field on one grid already
+        return data
     pieces = data.GetBlock(0)
     grid = vtkUnstructuredGrid()
     grid.DeepCopy(pieces.GetPiece(0))
@@ -64,25 +68,35 @@ def main(outdir, times):
     outdir = os.path.abspath(outdir)        # the XDMF reader needs absolute paths
     reader = Xdmf3ReaderS(FileName=[os.path.join(outdir, "fields.xdmf")])
     reader.UpdatePipelineInformation()
-    written = list(reader.TimestepValues)
+    written = list(reader.TimestepValues) or [0.0]
     view = GetActiveViewOrCreate("RenderView")
     view.ViewSize = [1200, 900]
     view.OrientationAxesVisibility = 0
     saved = []
     for t in times:
-        if not any(abs(t - w) < 1e-9 for w in written):
+        if not any(abs(t - w) < 1e-9 * max(1.0, abs(w)) for w in written):
             continue
+        grid = gathered(reader, t)
+        points, cells = grid.GetPointData(), grid.GetCellData()
         producer = PVTrivialProducer()
-        producer.GetClientSideObject().SetOutput(gathered(reader, t))
-        warp = WarpByVector(Input=producer)
-        warp.Vectors = ["POINTS", "displacement"]
-        leaflets = Threshold(Input=warp)          # the leaflets: cells with a stress
-        leaflets.Scalars = ["CELLS", "von_mises"]
-        leaflets.LowerThreshold = 1e-12
-        leaflets.UpperThreshold = 1e30
-        for source, array, label in ((warp, ("POINTS", "velocity", "Magnitude"), "speed"),
-                                     (leaflets, ("CELLS", "von_mises"), "von_mises")):
-            saved.append(_snapshot(view, source, array,
+        producer.GetClientSideObject().SetOutput(grid)
+        source = producer
+        if points.GetArray("displacement") is not None:   # the deformed configuration
+            source = WarpByVector(Input=producer)
+            source.Vectors = ["POINTS", "displacement"]
+        views = []
+        if points.GetArray("velocity") is not None:
+            views.append((source, ("POINTS", "velocity", "Magnitude"), "speed"))
+        if cells.GetArray("von_mises") is not None:
+            solid = Threshold(Input=source)               # the structure: cells with a stress
+            solid.Scalars = ["CELLS", "von_mises"]
+            solid.LowerThreshold = 1e-12
+            solid.UpperThreshold = 1e30
+            views.append((solid, ("CELLS", "von_mises"), "von_mises"))
+        if not views and points.GetArray("displacement") is not None:
+            views.append((source, ("POINTS", "displacement", "Magnitude"), "displacement"))
+        for shown, array, label in views:
+            saved.append(_snapshot(view, shown, array,
                                    os.path.join(outdir, f"paraview_{label}_t{t:g}.png")))
     for name in saved:
         print(name)
@@ -92,4 +106,4 @@ def main(outdir, times):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], [float(a) for a in sys.argv[2:]] or [1.0, 5.0, 10.0])
+    main(sys.argv[1], [float(a) for a in sys.argv[2:]])

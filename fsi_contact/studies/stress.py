@@ -31,9 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config
-from .oscillation import MIN_CONTACT_S, contact_history
-from .workprecision import STOP_GRACE_S, Stopped, child_environment, read_table
+from .. import config
+from ..io.run_folder import STRESS, claim
+from ..io.tables import read_table
+from ..oscillation import MIN_CONTACT_S, contact_history
+from .runs import STOP_GRACE_S, Stopped, child_environment
 
 # ------------------------------------------------------------------------- the grid
 
@@ -845,7 +847,7 @@ def stress(case: Path, out: Path, sweeps: list[str], base_overrides: list[str], 
     studies = [[parse_sweep(s) for s in sweeps]] if sweeps else \
         default_studies(case, base_overrides)
     cells = build_grid(case, studies, base_overrides)
-    out.mkdir(parents=True, exist_ok=True)
+    claim(out, STRESS)                    # new, empty, or a stress map's own
     launcher = ("mpirun", "-n", str(ranks)) if ranks > 1 else ()
     with _only_one(out):
         try:

@@ -15,10 +15,11 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
 from mpi4py import MPI
 
-from . import config
-from .errors import FsiContactError
+from .. import api
+from ..io.run_folder import CALIBRATION, claim
 
 TARGETS = {  # paper, new method, t = 10 s, max row (seed/paper_table3.csv, paper_table4.csv)
     ("table3", "von_mises_Pa"): 6.50e5,
@@ -41,54 +42,57 @@ GRID = {
 }
 
 
-def _run(case: Path, overrides: list[str]):
-    from .simulation import Simulation
+def _run(case: Path, overrides: list[str], folder: Path) -> api.Result:
+    """One run of the grid, in its own folder (replaced if the grid is run again)."""
+    try:
+        return api.run(case, folder, overrides=[*overrides, "output.fields=false"],
+                       overwrite=True, quiet=True, comm=MPI.COMM_SELF)
+    except api.SimulationStopped:                 # it stopped: what it reached
+        return api.open_run(folder)
 
-    sim = Simulation(config.load(case, overrides), None, MPI.COMM_SELF, quiet=True)
-    sim.run()
-    return sim
 
-
-def objective(sim) -> tuple[float, dict[str, float], float]:
-    tables = sim.last_tables
-    values = {name: tables[table][name][0] for table, name in TARGETS}
+def objective(result: api.Result) -> tuple[float, dict[str, float], float]:
+    values = {}
+    for table, name in TARGETS:
+        t = result.table(table)
+        at_end = (np.abs(t["t_s"] - 10.0) < 1e-9) & (t["stat"] == "max")
+        values[name] = float(t[name][at_end][0]) if at_end.any() else math.nan
     score = sum(math.log(max(values[name], 1e-300) / ref) ** 2
                 for (_, name), ref in TARGETS.items())
-    onset = next((row["t_s"] for row in sim.series if row["contact_pressure_max_Pa"] > 0),
-                 math.inf)
+    q = result.quantities()
+    touching = q["t_s"][q["contact_pressure_max_Pa"] > 0]
+    onset = float(touching[0]) if touching.size else math.inf
     return score + (1.0 if onset > 1.0 else 0.0), values, onset
 
 
 def calibrate(configs: Path, out: Path, say=print) -> list[dict]:
-    out.parent.mkdir(parents=True, exist_ok=True)
+    """The grid, each combination run with both methods in OUT/runs/; OUT/calibration.csv."""
+    claim(out, CALIBRATION)
     keys = list(GRID)
     rows = []
     columns = [k.split(".")[1] for k in keys] + ["objective", "onset_s",
                                                  *[n for _, n in TARGETS], "default_reaches_s",
                                                  "wall_s"]
-    with open(out, "w", newline="") as f:
+    with open(out / "calibration.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, columns)
         writer.writeheader()
-        for combo in itertools.product(*GRID.values()):
-            overrides = [f"{k}={v}" for k, v in zip(keys, combo, strict=True)]
-            row = {k.split(".")[1]: v for k, v in zip(keys, combo, strict=True)}
+        for k, combo in enumerate(itertools.product(*GRID.values())):
+            overrides = [f"{key}={v}" for key, v in zip(keys, combo, strict=True)]
+            row = {key.split(".")[1]: v for key, v in zip(keys, combo, strict=True)}
             t0 = time.perf_counter()
-            try:
-                sim = _run(configs / "seed_new.yaml", overrides)
-                score, values, onset = objective(sim)
+            new = _run(configs / "seed_new.yaml", overrides, out / "runs" / f"{k:03d}_new")
+            if new.status == "completed":
+                score, values, onset = objective(new)
                 row |= {"objective": score, "onset_s": onset, **values}
-            except FsiContactError as e:
+            else:
                 row |= {"objective": math.inf, "onset_s": math.nan}
-                say(f"{overrides}: new method failed: {e}")
-            try:
-                reached = _run(configs / "seed_default.yaml", overrides).t
-            except FsiContactError as e:
-                reached = float(str(e).split("t = ")[1].split(" s")[0]) if "t = " in str(e) \
-                    else math.nan
-            row |= {"default_reaches_s": reached, "wall_s": time.perf_counter() - t0}
+                say(f"{overrides}: new method {new.status}: {new.summary['message']}")
+            default = _run(configs / "seed_default.yaml", overrides,
+                           out / "runs" / f"{k:03d}_default")
+            row |= {"default_reaches_s": default.t_s, "wall_s": time.perf_counter() - t0}
             writer.writerow(row)
             f.flush()
             rows.append(row)
-            say(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                          for k, v in row.items()))
+            say(", ".join(f"{key} {v:.4g}" if isinstance(v, float) else f"{key} {v}"
+                          for key, v in row.items()))
     return rows

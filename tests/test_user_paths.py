@@ -1,0 +1,104 @@
+"""What a new user meets first: a short run, a finished run extended, a unit slip warned
+about, a mesh fold with advice that works, one summary.json schema, every shipped config
+valid, a report and pictures for every scene, clean output under mpirun."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from fsi_contact import api, cli, config
+from fsi_contact.runcontrol import SUMMARY_KEYS
+
+from .conftest import CONFIGS
+from .test_restart import assert_same_run
+
+CASE = CONFIGS / "seed_new.yaml"
+FAST = ["output.fields=false", "time.dt=0.01"]
+
+
+def fsi_contact(*args, env, cwd=None, mpi=0):
+    import shutil
+
+    cmd = ([shutil.which("mpirun"), "-n", str(mpi)] if mpi else []) + \
+        [sys.executable, "-m", "fsi_contact.cli", *map(str, args)]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=cwd, timeout=600)
+
+
+@pytest.mark.parametrize("path", sorted(CONFIGS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_config_is_valid(path):
+    cfg = config.load(path)
+    assert cfg.scene and config.warnings(cfg) == []
+    assert config.load(raw=json.loads(json.dumps(cfg.to_dict()))) == cfg   # round trip
+
+
+def test_the_first_short_run_works_with_the_shipped_output_interval(tmp_path):
+    """output.interval is 1 s in seed_new.yaml; a run to 0.5 s writes t = 0 and its end."""
+    result = api.run(CASE, tmp_path / "run", overrides=["time.end=0.5", *FAST], quiet=True)
+    assert result.status == "completed" and result.t_s == pytest.approx(0.5)
+    assert list(result.quantities()["t_s"]) == [0.0, 0.5]
+
+
+def test_a_finished_run_says_so_and_extends_to_a_later_end(tmp_path):
+    """resume of a finished run: one line that says it is finished and how to go on; with
+    --set time.end=LATER it goes on from its last step (its final checkpoint) to the numbers
+    of a run made to the later end at once."""
+    short, longer = tmp_path / "short", tmp_path / "longer"
+    common = ["time.dt=0.01", "output.interval=0.1"]
+    api.run(CASE, short, overrides=["time.end=0.3", *common], quiet=True)
+    with pytest.raises(api.FsiContactError, match="the run is finished .* --set time.end="):
+        api.resume(short, quiet=True)
+    with pytest.raises(api.FsiContactError, match="the run is finished"):
+        api.resume(short, ["time.end=0.3"], quiet=True)
+    extended = api.resume(short, ["time.end=0.6"], quiet=True)
+    assert extended.status == "completed" and extended.t_s == pytest.approx(0.6)
+    assert extended.summary["restarts"] == 1
+    api.run(CASE, longer, overrides=["time.end=0.6", *common], quiet=True)
+    assert_same_run(longer, short, rtol=1e-10)
+
+
+def test_unit_slips_in_material_values_are_warned_about(capsys, tmp_path):
+    status = cli.main(["validate", str(CASE),
+                       "--set", "materials.leaflet_al.young_modulus=5",
+                       "--set", "materials.fluid.viscosity=5",
+                       "--set", "materials.fluid.density=1.06"])
+    err = capsys.readouterr().err.splitlines()
+    assert status == 0 and len(err) == 3 and all(e.startswith("fsi-contact: warning: ")
+                                                 for e in err)
+    said = "\n".join(err)
+    assert "materials.leaflet_al.young_modulus = 5 Pa" in said and "write 5e6" in said
+    assert "materials.fluid.viscosity = 5 Pa s" in said and "write 0.005" in said
+    assert "materials.fluid.density = 1.06 kg/m^3" in said and "write 1060" in said
+    status = cli.main(["validate", str(CASE), "--set", "materials.leaflet_al.young_modulus=5e3"])
+    assert status == 0 and capsys.readouterr().err == ""         # a soft gel: no warning
+
+
+def test_a_mesh_fold_stop_gives_advice_that_works(tmp_path, cli_env):
+    """A fold is the case's own (resume keeps the case and folds again), so the stop says
+    what to change in a new run instead of 'go on with resume'."""
+    r = fsi_contact("run", CASE, "-o", tmp_path / "run", "--set",
+                    "materials.leaflet_al.young_modulus=5", "--set", "time.end=1",
+                    "--set", "numerics.mesh_motion.fallback=none", "--set",
+                    "solver.max_retries=2", "--set", "output.fields=false", env=cli_env)
+    assert r.returncode == 4, r.stderr
+    said = [line for line in r.stderr.splitlines() if line.startswith("fsi-contact:")]
+    assert len(said) == 1 and "the fluid mesh is about to fold" in said[0]
+    assert "fsi-contact resume" not in said[0] and "resume keeps" in said[0]
+    assert "--set numerics.mesh_motion.stiffening=2" in said[0]
+    assert "--set numerics.mesh_motion.kind=winslow" in said[0]
+    assert "warning: materials.leaflet_al.young_modulus = 5 Pa" in r.stdout
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert tuple(summary) == SUMMARY_KEYS and summary["status"] == "stopped"
+
+
+def test_summary_has_one_schema_whatever_the_status(tmp_path):
+    done = api.run(CASE, tmp_path / "done", overrides=["time.end=0.05", *FAST], quiet=True)
+    with pytest.raises(api.SimulationStopped):          # Newton cannot converge in 1 step
+        api.run(CASE, tmp_path / "stopped", quiet=True,
+                overrides=["time.end=0.05", *FAST, "solver.max_iterations=1",
+                           "solver.max_retries=0"])
+    stopped = api.open_run(tmp_path / "stopped")
+    for result, status in ((done, "completed"), (stopped, "stopped")):
+        assert tuple(result.summary) == SUMMARY_KEYS and result.status == status
+        assert result.summary["unknowns"] > 0 and isinstance(result.summary["quantities"], dict)
