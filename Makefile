@@ -32,7 +32,7 @@ docs: setup                 # docs/configuration.md from the config classes
 bench-turek: setup          # the steady cases, minutes
 	.venv/bin/fsi-contact bench turek --levels 0 1 -o results/bench/turek
 
-bench-turek-periodic: setup # CFD3, CSM3, FSI2, FSI3 to their end times: hours (README)
+bench-turek-periodic: setup # CFD3, CSM3, FSI2, FSI3 to their end times: hours (docs/verification.md)
 	.venv/bin/fsi-contact bench turek --cases cfd3 csm3 fsi2 fsi3 --levels 0 1 \
 		-o results/bench/turek-periodic
 

@@ -13,7 +13,7 @@ boundary:
   inflow_mean_velocity: {kind: smooth_ramp, offset: 0.0, amplitude: 2.0, ramp_time: 2.0}
 contact: {method: none}
 # dt 2 ms: the means, amplitudes and frequencies within 0.1-0.4 % of dt 1 ms, a tenth of the
-# space error left at level 0 (0.8-2.9 % against 2010; README, Turek-Hron)
+# space error left at level 0 (0.8-2.9 % against 2010; docs/verification.md)
 time: {scheme: bdf2, end: 10.0, dt: 0.002}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
@@ -21,12 +21,12 @@ numerics:
   # the first large swings); with 2 the small cells there move almost rigidly (measured)
   mesh_motion: {kind: harmonic, stiffening: 2.0}
   # degree 4 instead of 6: the whole run's values within 0.03 % (frequencies equal), residuals
-  # 1.7x and Jacobians 1.5x cheaper (README, Turek-Hron)
+  # 1.7x and Jacobians 1.5x cheaper (docs/verification.md, Turek-Hron)
   quadrature_degree: 4
 # Newton to 1e-6 of the predictor's residual (the default 1e-8 is far below the time error):
 # the whole 10 s run at level 0 gives the same means, amplitudes and frequencies as with 1e-8
 # to every quoted digit; from the t = 4 s checkpoint, 200 steps side by side: 6.76 against
-# 7.99 Newton iterations and 36 against 51 Jacobians (README, Turek-Hron)
+# 7.99 Newton iterations and 36 against 51 Jacobians (docs/verification.md, Turek-Hron)
 # frozen_mesh: the same answer (the same residual test), cheaper LUs (docs/time-stepping.md)
 solver: {rtol: 1.0e-6, jacobian: frozen_mesh}
 mesh: {refinement: 0, size_bulk: 0.04, size_interface: 0.008, layers: 2}

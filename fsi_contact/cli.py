@@ -1,11 +1,13 @@
-"""fsi-contact command line: validate | mesh | run | resume, each the same under mpirun.
+"""fsi-contact command line, each command the same under mpirun: a thin layer over the
+Python API (api.py: run, resume) and the studies (studies/: bench, stress, report, ...).
 
 Errors the user can fix print one line on rank 0 and exit with the error's status
 (2 for bad input); tracebacks are for bugs only. Exit statuses of `run` and `resume`:
 0 done, 2 bad input (nothing written), 4 stopped early (Newton failed after all step
 cuts, the mesh about to fold, an output could not be written), 128 + N stopped by signal N
 (130 Ctrl-C or OUTDIR/STOP, 143 SIGTERM, 138 SIGUSR1); an early stop leaves a checkpoint
-to `resume` from.
+to `resume` from (docs/outputs.md). Each command imports what it needs when it runs, so
+`validate` and `--help` answer at once.
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                     help="a swept config key (repeatable; the sweeps are crossed); also "
                          "load=, stiffness_ratio=, adaptive_rtol= (default: the method's "
-                         "default studies, README)")
+                         "default studies, docs/stress-maps.md)")
     sp.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY.PATH=VALUE", help="override a config key in every cell")
     sp.add_argument("--jobs", type=int, default=1, help="cells run side by side (default 1)")

@@ -22,7 +22,7 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from .physics import solid
-from .physics.kinematics import deformation_gradient, grad_x
+from .physics.kinematics import deformation_gradient, grad_x, green_strain
 from .tags import CELL_TAGS, FACET_TAGS
 
 P2_NODES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.5], [0.0, 0.5], [0.5, 0.0]])
@@ -36,10 +36,10 @@ def structure_fields(d, lmbda, mu):
     """[von Mises, sigma_x, sigma_y, sigma_z, sigma_xy, eps_x, eps_y, eps_xy] as UFL."""
     F = deformation_gradient(d)
     J = ufl.det(F)
-    E = 0.5 * (F.T * F - ufl.Identity(2))
+    E = green_strain(F)
     S = solid.second_piola(d, lmbda, mu)
     sigma = F * S * F.T / J
-    sz = lmbda * ufl.tr(E) / J
+    sz = solid.out_of_plane_stress(d, lmbda) / J
     sx, sy, sxy = sigma[0, 0], sigma[1, 1], sigma[0, 1]
     vm = ufl.sqrt(0.5 * ((sx - sy) ** 2 + (sy - sz) ** 2 + (sz - sx) ** 2) + 3 * sxy**2)
     return ufl.as_vector([vm, sx, sy, sz, sxy, E[0, 0], E[1, 1], E[0, 1]])

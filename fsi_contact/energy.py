@@ -30,7 +30,7 @@ from mpi4py import MPI
 
 from .conditions import BodyForce
 from .physics import solid
-from .physics.kinematics import deformation_gradient, div_x, grad_x, green_strain, nanson
+from .physics.kinematics import deformation_gradient, div_x, grad_x, nanson
 from .tags import FACET_TAGS
 
 COLUMNS = ["energy_J_per_m", "power_W_per_m", "energy_error", "pressure_work_W_per_m",
@@ -71,14 +71,12 @@ class EnergyBalance:
             for name, mat in scene.solids(cfg).items():
                 lmbda, mu_s = solid.lame(mat.young_modulus, mat.poisson_ratio)
                 dxs = pb.cells(name)
-                E = green_strain(deformation_gradient(d))
                 energy += 0.5 * mat.density * ufl.inner(v, v) * dxs
-                energy += (0.5 * lmbda * ufl.tr(E) ** 2 + mu_s * ufl.inner(E, E)) * dxs
+                energy += solid.strain_energy(d, lmbda, mu_s) * dxs
                 if mat.damping:
-                    Ed = ufl.sym(deformation_gradient(d).T * ufl.grad(v))
                     terms.setdefault("damping", 0)
-                    terms["damping"] -= mat.damping * (lmbda * ufl.tr(Ed) ** 2 + 2 * mu_s
-                                                       * ufl.inner(Ed, Ed)) * dxs
+                    terms["damping"] -= solid.damping_dissipation(d, v, lmbda, mu_s,
+                                                                  mat.damping) * dxs
                 for (g, _), c in zip(pb.accelerations, loads, strict=True):
                     if name in c.cells:
                         terms.setdefault("body", 0)
@@ -152,6 +150,13 @@ class EnergyBalance:
                 "inlet_unpaid_kinetic_W_per_m": self._total(self.unpaid_form)
                 if self.unpaid_form is not None else math.nan}
 
+    def state(self) -> dict:
+        """For a checkpoint: the balance's last step (energy and powers)."""
+        return {"energy": self.previous}
+
+    def set_state(self, extra: dict) -> None:
+        self.previous = extra.get("energy")
+
 
 class UnpaidInflowWatch:
     """Says once a run (`said` is kept in its checkpoints) when a
@@ -182,5 +187,13 @@ class UnpaidInflowWatch:
         return (f"note: t = {t:.6g} s: the static-pressure inlet lets in {k / spans:.3g} W/m "
                 f"of kinetic energy that nothing pays for, {100 * k / w:.0f} % of the "
                 f"pressure's work ({w / spans:.3g} W/m, last {self.window_s:g} s); such an "
-                "energy input can feed a flutter or run the flow away (README, \"What feeds "
-                "the flutter\"): numerics.pressure_inlet: total makes the inlet pay for it")
+                "energy input can feed a flutter or run the flow away (docs/paper-scene.md, "
+                "\"What feeds the flutter\"): numerics.pressure_inlet: total makes the inlet "
+                "pay for it")
+
+    def state(self) -> dict:
+        """For a checkpoint: whether the note was said (a resumed run does not say it again)."""
+        return {"inflow_noted": self.said}
+
+    def set_state(self, extra: dict) -> None:
+        self.said = bool(extra.get("inflow_noted", False))

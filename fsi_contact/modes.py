@@ -30,6 +30,7 @@ from . import compat
 from .conditions import Fixed
 from .physics import solid
 from .tags import CELL_TAGS, FACET_TAGS
+from .timestepping import StepperSettings
 
 STEPS_PER_PERIOD = 20     # BDF2 then loses 5 % of the dry mode's amplitude per period, and
                           # 0.3 % of a wet mode 2.7x slower (the paper's scene)
@@ -61,8 +62,7 @@ def natural_modes(problem, count: int = 4) -> list[Mode]:
     m = sum((zero * ufl.inner(u, w) * dx(i) for i in others), start=0)
     for name, mat in solids.items():
         lmbda, mu = solid.lame(mat.young_modulus, mat.poisson_ratio)
-        eps_u, eps_w = ufl.sym(ufl.grad(u)), ufl.sym(ufl.grad(w))
-        a += (lmbda * ufl.tr(eps_u) * ufl.tr(eps_w) + 2 * mu * ufl.inner(eps_u, eps_w)) \
+        a += ufl.inner(solid.linear_stress(u, lmbda, mu), ufl.sym(ufl.grad(w))) \
             * dx(CELL_TAGS[name])
         m += mat.density * ufl.inner(u, w) * dx(CELL_TAGS[name])
     n_cells = msh.topology.index_map(2).size_local + msh.topology.index_map(2).num_ghosts
@@ -137,3 +137,47 @@ def resolving_step(modes: list[Mode]) -> tuple[float, Mode | None]:
 def describe(modes: list[Mode]) -> str:
     return ", ".join(f"{m.frequency_hz:.4g} Hz ({m.body}, zeta {m.damping_ratio:.2g})"
                      for m in modes)
+
+
+class VibrationWatch:
+    """The step limit the structure's vibrations set, and the notes about it: adaptive steps
+    are capped at 1/STEPS_PER_PERIOD of the lowest lightly damped mode's period
+    (`time.resolve_vibrations`); a fixed step longer than that, or an adaptive one once it
+    grows past it uncapped, is said in the log (BDF then damps the vibrations away)."""
+
+    def __init__(self, problem, log):
+        self.problem, self.log = problem, log
+        self.step = np.inf
+        self.warned = False
+        if problem.physics.structure:
+            found = natural_modes(problem)
+            self.step, mode = resolving_step(found)
+            log(f"natural modes of the structure (dry, at rest): {describe(found)}"
+                + (f"; lowest lightly damped: {mode.frequency_hz:.4g} Hz" if mode else ""))
+
+    def settings(self, cfg) -> StepperSettings:
+        """The stepper's settings for the case, with the cap where asked for."""
+        tc = cfg.time
+        dt_max = tc.dt_max if tc.dt_max is not None else np.inf
+        if tc.adaptive and tc.resolve_vibrations and self.step < dt_max:
+            dt_max = self.step
+            self.log(f"adaptive steps capped at {dt_max:.3g} s to resolve that mode "
+                     "(time.resolve_vibrations)")
+        elif not tc.adaptive and tc.dt > self.step:
+            self.log(f"note: time.dt = {tc.dt:g} s is longer than {self.step:.3g} s "
+                     f"(1/{STEPS_PER_PERIOD} of that mode's period): BDF damps the "
+                     "structure's vibrations numerically, so ringing, impacts and flutter "
+                     "are lost and the answer is that of a damped model "
+                     "(docs/time-stepping.md)")
+        return StepperSettings(
+            adaptive=tc.adaptive, order=tc.order, dt=tc.dt,
+            dt_min=tc.dt_min if tc.dt_min is not None else 1e-9 * tc.end,
+            dt_max=dt_max, max_retries=cfg.solver.max_retries)
+
+    def check(self, t: float, h: float, adaptive: bool) -> None:
+        if h > self.step and not self.warned and adaptive:
+            self.warned = True
+            self.log(f"note: t = {t:.6g} s: steps of {h:.3g} s exceed {self.step:.3g} s "
+                     f"(1/{STEPS_PER_PERIOD} of the lowest lightly damped mode's period): "
+                     "from here the structure's vibrations are damped numerically "
+                     "(time.resolve_vibrations is off)")

@@ -10,8 +10,11 @@ period: 4.3 % low in frequency, 93 % of the amplitude left a period).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
+
+from .io.tables import read_table
 
 HF_WINDOW_S = 0.05        # the contact force's "smooth part": a running mean over 50 ms,
                           # so "high frequency" is above ~20 Hz (the flutter is 100-120 Hz)
@@ -122,3 +125,23 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np
             f"{100 * left:.3g} % a period, so this flutter is not resolved in time; run it "
             f"again with {ask} and compare")
     return out
+
+
+def run_flutter(solver_csv: Path, adaptive: bool, log) -> dict | None:
+    """At the end of a transient run with contact (rank 0): the contact force's own
+    oscillation from solver.csv (every accepted step, also before a restart), and a note
+    in the log when the steps do not resolve it in time (resolution_note). A file that
+    cannot be read gives a warning, never an error: the run has finished."""
+    try:
+        rows = read_table(solver_csv)
+        if "contact_force_N_per_m" not in rows:     # a run resumed from an older version
+            return None
+        ok = (rows["accepted"] == 1) & np.isfinite(rows["contact_force_N_per_m"])
+        found = resolution_note(rows["t_s"][ok], rows["contact_force_N_per_m"][ok],
+                                rows["dt_s"][ok], rows["order"][ok], adaptive)
+    except (OSError, ValueError, TypeError, KeyError) as e:
+        log(f"warning: the contact-flutter check could not read {solver_csv.name}: {e}")
+        return None
+    if found and found["note"]:
+        log(found["note"])
+    return found

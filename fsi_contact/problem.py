@@ -32,6 +32,7 @@ from petsc4py import PETSc
 
 from . import compat
 from .conditions import BodyForce, Fixed, NormalPressure
+from .contact import ContactCoupling, create_jacobian_coupling
 from .physics import fluid, mesh_motion, solid
 from .physics.kinematics import deformation_gradient, nanson
 from .tags import CELL_TAGS, FACET_TAGS
@@ -179,8 +180,6 @@ class Problem:
                     F -= s_mom * 0.5 * rho * inflow * ufl.inner(v, psi) * self.ds(ids)
         self.contact = None
         if ph.contact:
-            from .contact import ContactCoupling
-
             self.contact = ContactCoupling(self, scene.contact_pair, cfg.contact, s_mom)
             F += self.contact.F
         self.F_main = F_flow + F                  # (0 + a form is the form)
@@ -380,8 +379,6 @@ class Problem:
         fem_petsc.assemble_matrix(self.A, self.a_main, self.bcs)
         self.A.assemble()
         if self.contact is not None:
-            from .contact import create_jacobian_coupling
-
             t0 = time.perf_counter()
             self.a_mirror, self.A_mirror, self.A_mirror_P = create_jacobian_coupling(self.contact)
             self.timers.jit += time.perf_counter() - t0

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import __version__, stopping
@@ -39,17 +40,38 @@ SUMMARY_KEYS = ("status", "message", "version", "scene", "t_s", "t_end_s", "step
                 "quantities", "mesh_motion_switched_s", "flutter")
 
 
+@dataclass
+class Progress:
+    """How far a run is: the simulated time, the counters, the wall clock of this session."""
+
+    t: float = 0.0
+    steps: int = 0
+    newton: int = 0
+    rejected: int = 0
+    wall_start: float = field(default_factory=time.perf_counter)
+
+    def wall(self) -> float:
+        return time.perf_counter() - self.wall_start
+
+
 class RunControl:
-    def __init__(self, sim, resume: checkpoint.Meta | None = None):
-        self.sim = sim
-        self.comm = sim.comm
-        oc = sim.cfg.output
+    """`parts`: objects with state to keep in a checkpoint beside the solution
+    (`state() -> dict`, `set_state(dict)`: the energy balance's last step, the mesh
+    motion's fallback time, the notes said)."""
+
+    def __init__(self, cfg, outdir: Path | None, problem, solver, outputs, progress: Progress,
+                 log, failures, parts: list, seconds_setup: float = 0.0,
+                 resume: checkpoint.Meta | None = None):
+        self.outdir, self.problem, self.solver = outdir, problem, solver
+        self.outputs, self.progress, self.log, self.failures = outputs, progress, log, failures
+        self.parts, self.seconds_setup = parts, seconds_setup
+        self.comm = problem.comm
+        oc = cfg.output
         self.interval = oc.checkpoint_interval
         self.wall_interval = oc.checkpoint_wall_minutes * 60.0 \
             if oc.checkpoint_wall_minutes else None
-        self.outdir = sim.outdir
-        self.stop_file = sim.outdir / stopping.STOP_FILE if sim.outdir else None
-        self.requests = stopping.StopRequests(sim.log)
+        self.stop_file = outdir / stopping.STOP_FILE if outdir else None
+        self.requests = stopping.StopRequests(log)
         self.record: checkpoint.Record | None = None   # the last safe point
         self.good: checkpoint.Record | None = None     # ... right after an accepted step
         self.written: checkpoint.Record | None = None  # the last checkpoint written
@@ -59,54 +81,56 @@ class RunControl:
         self.restarts = 0
         self._wall_mark = time.monotonic()
         # names of the dofs and the mesh, once (collective; only with an output folder)
-        self.names = checkpoint.DofNames(sim.problem) if sim.outdir else None
-        self.mesh = checkpoint.mesh_arrays(sim.sm) if sim.outdir else None
+        self.names = checkpoint.DofNames(problem) if outdir else None
+        self.mesh = checkpoint.mesh_arrays(problem.sm) if outdir else None
         self.next_t = self.interval if self.interval else math.inf
-        self.config_yaml = sim.cfg.to_yaml()
+        self.set_config(cfg)
+
+    def set_config(self, cfg) -> None:
+        """The case as it goes on (after the fallback to Winslow's mesh motion: with it)."""
+        self.cfg, self.config_yaml = cfg, cfg.to_yaml()
 
     # ------------------------------------------------------------------ the loop
     def capture(self, stepper, kind: str) -> checkpoint.Record:
-        sim, pb = self.sim, self.sim.problem
+        pb, run = self.problem, self.progress
         tau = pb.contact.tau.x.array.copy() if pb.contact and pb.contact.tau_is_field \
             else None
-        outputs = {name: table.size() for name, table in sim.tables().items()}
-        outputs["fields"] = sim.fields.count if sim.fields else 0
+        extra = {}
+        for part in self.parts:
+            extra |= part.state()
         return checkpoint.Record(
-            kind=kind, t=sim.t, steps=sim.steps, newton=sim.newton, rejected=sim.rejected,
+            kind=kind, t=run.t, steps=run.steps, newton=run.newton, rejected=run.rejected,
             w=pb.w.x.array.copy(), tau=tau, stepper=stepper.state(),
-            solver=sim.solver.reuse_state(), outputs=outputs, wall=self.wall(),
-            config=self.config_yaml, ranks=self.comm.size,
-            extra={"energy": sim.energy.previous,
-                   "mesh_motion_switched": sim.mesh_motion_switched,
-                   "inflow_noted": sim.inflow_watch.said})
+            solver=self.solver.reuse_state(), outputs=self.outputs.sizes(), wall=self.wall(),
+            config=self.config_yaml, ranks=self.comm.size, extra=extra)
 
     def safe_point(self, stepper, kind: str = "transient") -> None:
         """Collective, once per step: stop, or checkpoint, where every rank agrees."""
-        sim = self.sim
+        run = self.progress
         self.record = self.capture(stepper, kind) if self.names is not None else None
         if stepper.failures == 0:           # no failed attempt since the last accepted step
             self.good = self.record
         wall_due = self.wall_interval is not None and self.comm.rank == 0 \
             and time.monotonic() - self._wall_mark >= self.wall_interval
-        failed = sim.failures.first is not None
+        failed = self.failures.first is not None
         signum, stop_file, failed, wall_due = stopping.agree(
             self.comm, self.requests.signum, self.stop_file, failed, wall_due)
         if failed:
-            why = next(m for m in self.comm.allgather(sim.failures.first) if m)
-            raise WriteStopped(f"stopped at t = {sim.t:.6g} s (step {sim.steps}): {why}; "
+            why = next(m for m in self.comm.allgather(self.failures.first) if m)
+            raise WriteStopped(f"stopped at t = {run.t:.6g} s (step {run.steps}): {why}; "
                                "outputs up to then are kept")
         if signum or stop_file:
             why = stopping.signal_name(signum) if signum else f"{self.stop_file} was found"
             if stop_file and self.comm.rank == 0:
                 self.stop_file.unlink(missing_ok=True)    # or a resumed run stops again
-            raise Interrupted(f"interrupted at t = {sim.t:.6g} s after {sim.steps} steps "
+            raise Interrupted(f"interrupted at t = {run.t:.6g} s after {run.steps} steps "
                               f"({why})", 128 + signum if signum
                               else stopping.STOP_FILE_STATUS)
-        if self.record is not None and (sim.t >= self.next_t - 1e-12 * max(1.0, sim.t)
+        if self.record is not None and (run.t >= self.next_t - 1e-12 * max(1.0, run.t)
                                         or wall_due):
             self.checkpoint(self.record)
             if self.interval:
-                self.next_t = (math.floor(sim.t / self.interval + 1e-9) + 1) * self.interval
+                self.next_t = (math.floor(run.t / self.interval + 1e-9) + 1) * self.interval
             self._wall_mark = time.monotonic()
 
     def checkpoint(self, record: checkpoint.Record) -> Path | None:
@@ -115,32 +139,31 @@ class RunControl:
         try:
             path = checkpoint.write(record, self.names, self.outdir, self.mesh)
         except OSError as e:
-            self.sim.failures.first = self.sim.failures.first or str(e)
+            self.failures.first = self.failures.first or str(e)
             return None
         self.written, self.last_file = record, path
         return path
 
     def wall(self) -> float:
-        return self.previous_wall + time.perf_counter() - self.sim._t_wall0
+        return self.previous_wall + self.progress.wall()
 
     # ------------------------------------------------------------------ restart
     def resume(self, stepper) -> bool:
         """Put the state of the checkpoint back (collective); False for a fresh run."""
         if self.resume_meta is None:
             return False
-        sim, pb = self.sim, self.sim.problem
+        pb, run = self.problem, self.progress
         rec = checkpoint.read(self.resume_meta, self.names)
-        sim.solver.set_reuse_state(rec.solver)        # sets the problem: restore it after
+        self.solver.set_reuse_state(rec.solver)        # sets the problem: restore it after
         stepper.set_state(rec.stepper)
         pb.w.x.array[:] = rec.w
         if rec.tau is not None:
             pb.contact.tau.x.array[:] = rec.tau
         pb.set_time(rec.t)
-        sim.energy.previous = rec.extra.get("energy")
-        sim.t, sim.steps, sim.newton, sim.rejected = rec.t, rec.steps, rec.newton, rec.rejected
+        for part in self.parts:
+            part.set_state(rec.extra)
+        run.t, run.steps, run.newton, run.rejected = rec.t, rec.steps, rec.newton, rec.rejected
         self.previous_wall = rec.wall
-        sim.mesh_motion_switched = rec.extra.get("mesh_motion_switched")
-        sim.inflow_watch.said = bool(rec.extra.get("inflow_noted", False))
         self.restarts = self._summary().get("restarts", 0) + 1
         if self.interval:
             self.next_t = (math.floor(rec.t / self.interval + 1e-9) + 1) * self.interval
@@ -148,8 +171,8 @@ class RunControl:
             f"; written on {rec.ranks} rank(s), continued on {self.comm.size}: the numbers "
             "agree with the uninterrupted run to the accuracy of a run on a different "
             "number of ranks, not bit for bit")
-        sim.log(f"resumed from {self.resume_meta.path} at t = {rec.t:.6g} s (step "
-                f"{rec.steps}){ranks}")
+        self.log(f"resumed from {self.resume_meta.path} at t = {rec.t:.6g} s (step "
+                 f"{rec.steps}){ranks}")
         self.written = rec
         return True
 
@@ -162,15 +185,14 @@ class RunControl:
         one (it would record a hole in the tables); the message and how to go on in
         log.txt and on the terminal; summary.json. `advice`: what to do instead of
         resuming, where resuming the same case would stop the same way (a mesh fold)."""
-        sim = self.sim
         note = ""
         record = self.good if last_good else self.record
-        if checkpoint_it and record is not None and sim.failures.first is None:
+        if checkpoint_it and record is not None and self.failures.first is None:
             if self.written is None or self.written.steps != record.steps \
                     or self.written.t != record.t or self.written.stepper["failures"] \
                     != record.stepper["failures"]:
                 self.checkpoint(record)
-            if self.written is not None and sim.failures.first is None:
+            if self.written is not None and self.failures.first is None:
                 note = (f"; checkpoint of t = {self.written.t:.6g} s (step "
                         f"{self.written.steps}) in {checkpoint.folder(self.outdir)}; go on "
                         f"with: fsi-contact resume {self.outdir}")
@@ -179,46 +201,47 @@ class RunControl:
                     f"{self.written.steps}); go on with: fsi-contact resume {self.outdir}")
         if advice:
             note = f"; {advice}"
-        sim.log(message + note)
+        self.log(message + note)
         self.summary(status, message + note)
         return message + note
 
-    def finished(self, flutter: dict | None) -> None:
+    def finished(self, stepper, flutter: dict | None) -> None:
         """A run that reached its end: a checkpoint of its last step (a later time.end goes
         on from there: `resume OUTDIR --set time.end=LATER`), then summary.json."""
-        sim = self.sim
         if self.names is not None:
-            record = self.capture(sim.stepper, "transient" if sim.problem.transient
+            record = self.capture(stepper, "transient" if self.problem.transient
                                   else "steady")
             if self.written is None or self.written.steps != record.steps \
                     or self.written.t != record.t:
                 if self.checkpoint(record) is None:
-                    sim.log(f"warning: no final checkpoint ({sim.failures.first}): the run "
-                            "cannot be extended to a later time.end")
+                    self.log(f"warning: no final checkpoint ({self.failures.first}): the "
+                             "run cannot be extended to a later time.end")
         self.summary("completed", flutter=flutter)
 
     def summary(self, status: str, message: str = "", flutter: dict | None = None) -> None:
         """summary.json (rank 0, atomically): how the run ended and its numbers, with the
         same keys whatever the status (SUMMARY_KEYS)."""
-        sim = self.sim
-        if sim.outdir is None or self.comm.rank != 0:
+        if self.outdir is None or self.comm.rank != 0:
             return
+        run, extra = self.progress, {}
+        for part in self.parts:
+            extra |= part.state()
         data = {"status": status, "message": message, "version": __version__,
-                "scene": sim.cfg.scene, "t_s": sim.t, "t_end_s": sim.cfg.time.end,
-                "steps": sim.steps, "newton_iterations": sim.newton,
-                "rejected": sim.rejected, "restarts": self.restarts, "ranks": self.comm.size,
-                "unknowns": sim.problem.W.dofmap.index_map.size_global,
-                "seconds_wall": time.perf_counter() - sim._t_wall0,
-                "seconds_wall_total": self.wall(), "seconds_setup": sim.seconds_setup,
-                "seconds_jit": sim.problem.timers.jit,
-                "quantities": dict(sim.last_quantities),
-                "mesh_motion_switched_s": sim.mesh_motion_switched, "flutter": flutter}
-        assert list(data) == list(SUMMARY_KEYS)       # one schema (docs/outputs.md)
+                "scene": self.cfg.scene, "t_s": run.t, "t_end_s": self.cfg.time.end,
+                "steps": run.steps, "newton_iterations": run.newton,
+                "rejected": run.rejected, "restarts": self.restarts, "ranks": self.comm.size,
+                "unknowns": self.problem.W.dofmap.index_map.size_global,
+                "seconds_wall": run.wall(), "seconds_wall_total": self.wall(),
+                "seconds_setup": self.seconds_setup, "seconds_jit": self.problem.timers.jit,
+                "quantities": dict(self.outputs.last_quantities),
+                "mesh_motion_switched_s": extra.get("mesh_motion_switched"),
+                "flutter": flutter}
+        assert tuple(data) == SUMMARY_KEYS          # one schema (docs/outputs.md)
         try:
-            atomic.write_text(sim.outdir / "summary.json",
+            atomic.write_text(self.outdir / "summary.json",
                               json.dumps(data, indent=1, default=float) + "\n")
         except OSError as e:
-            sim.log(f"warning: {atomic.describe(e, sim.outdir / 'summary.json')}")
+            self.log(f"warning: {atomic.describe(e, self.outdir / 'summary.json')}")
 
     def _summary(self) -> dict:
         path = self.outdir / "summary.json" if self.outdir else None
@@ -229,6 +252,13 @@ class RunControl:
             except (OSError, ValueError):
                 data = {}
         return self.comm.bcast(data, root=0)
+
+
+class SimulationStopped(FsiContactError):
+    """The run stopped before its end time; what it wrote up to then is kept."""
+
+    exit_status = 4
+    collective = True            # raised on every rank together
 
 
 class WriteStopped(FsiContactError):

@@ -5,14 +5,15 @@ accepted rows carry the peak contact pressure too).
 
     .venv/bin/python scripts/flutter_windows.py RUN_DIR [RUN_DIR ...] [--from 6.5] [--to 10]
 
-Made for the damped scene at 2x loads (docs/stress/damped_load2_branches.md), whose
+Made for the damped scene at 2x loads (docs/results/stress/damped_load2_branches.md), whose
 flutter's frequency rises with the load, so one spectrum over the last 2 s mixes them."""
 
 import argparse
-import csv
 from pathlib import Path
 
 import numpy as np
+
+from fsi_contact.io.tables import read_table
 
 WINDOW_S = 0.5
 LOWEST_HZ = 80.0
@@ -22,10 +23,9 @@ COLUMN = "contact_pressure_max_Pa"
 def peak_pressure_history(run: Path) -> tuple[np.ndarray, np.ndarray]:
     series = run / "series.csv"
     path = series if series.is_file() else run / "solver.csv"
-    with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("accepted", "1") == "1"]
-    return (np.array([float(r["t_s"]) for r in rows]),
-            np.array([float(r[COLUMN]) for r in rows]))
+    table = read_table(path)
+    ok = table["accepted"] == 1 if "accepted" in table else slice(None)
+    return table["t_s"][ok], table[COLUMN][ok]
 
 
 def window(t: np.ndarray, p: np.ndarray, start: float) -> str:

@@ -6,7 +6,7 @@ round-off; an inexact one stalls at a fixed size.
 
     .venv/bin/python scripts/jacobian_check.py END [--set KEY=VALUE ...]
 
-(README "Stress map": with `--set numerics.stabilisation.kind=supg` at END = 0.8 and 2.0.)
+(docs/stress-maps.md: with `--set numerics.stabilisation.kind=supg` at END = 0.8 and 2.0.)
 """
 
 import argparse

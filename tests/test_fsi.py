@@ -16,11 +16,14 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 from fsi_contact import config
+from fsi_contact.error_norm import ErrorNorm
 from fsi_contact.io import checkpoint
 from fsi_contact.mesh import build_mesh
+from fsi_contact.mesh_guard import MeshFolds
 from fsi_contact.physics import fluid
 from fsi_contact.problem import Problem
-from fsi_contact.simulation import ErrorNorm, MeshFolds, Simulation, SimulationStopped
+from fsi_contact.runcontrol import SimulationStopped
+from fsi_contact.simulation import Simulation
 from fsi_contact.solver import NewtonSolver, linear_solver
 from fsi_contact.studies.references import TUREK_HRON
 from fsi_contact.tags import CELL_TAGS, FACET_TAGS
@@ -406,7 +409,7 @@ def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
     size = np.ptp(x[nodes[:3], :2], axis=0).max()
     assert np.linalg.norm(where - x[mid, :2]) < 2 * size        # it names the place
     with pytest.raises(MeshFolds, match=r"fold near x = .* y = .* m"):
-        sim._check_mesh(0.0)
+        sim.guard.check(0.0)
 
 
 FOLD_CASE = ["contact.method=none", "time.end=0.03", "time.dt=0.01", "output.interval=0.01"]
@@ -417,12 +420,12 @@ def _with_staged_fold(tmp_path, monkeypatch, folds, overrides=()):
     whenever folds(sim), and the true value otherwise."""
     cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE, *overrides])
     sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
-    true_guard = sim.min_mesh_jacobian
+    true_guard = sim.guard.min_jacobian
 
     def staged():
         jmin, where = true_guard()
         return (0.01 if folds(sim) else jmin), where
-    monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+    monkeypatch.setattr(sim.guard, "min_jacobian", staged)
     return sim
 
 
@@ -444,7 +447,7 @@ def test_a_step_whose_mesh_would_fold_is_retried_smaller(tmp_path, monkeypatch):
     # and with too few retries: a stop that says where
     cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE, "solver.max_retries=1"])
     sim = Simulation(cfg, tmp_path / "stops", MPI.COMM_SELF, quiet=True)
-    monkeypatch.setattr(sim, "min_mesh_jacobian", lambda: (0.01, np.array([0.01, 0.002])))
+    monkeypatch.setattr(sim.guard, "min_jacobian", lambda: (0.01, np.array([0.01, 0.002])))
     with pytest.raises(SimulationStopped, match=r"fold near x = 0.01, y = 0.002 m.*1 halving"):
         sim.run()
 
@@ -524,8 +527,8 @@ def test_a_harmonic_mesh_that_folds_goes_on_with_winslows_motion(tmp_path, monke
     cfg = config.load(CONFIGS / "seed_new.yaml", [*FOLD_CASE,
                                                   "numerics.mesh_motion.fallback=none"])
     sim = Simulation(cfg, tmp_path / "off", MPI.COMM_SELF, quiet=True)
-    true_guard = sim.min_mesh_jacobian
-    monkeypatch.setattr(sim, "min_mesh_jacobian", lambda: (
+    true_guard = sim.guard.min_jacobian
+    monkeypatch.setattr(sim.guard, "min_jacobian", lambda: (
         0.01 if sim.problem.t > 0.0137 else true_guard()[0], np.zeros(2)))
     with pytest.raises(SimulationStopped, match=r"whatever the step\); outputs"):
         sim.run()

@@ -2,13 +2,11 @@
 
 import csv
 import math
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from fsi_contact import oscillation
-from fsi_contact.simulation import Simulation
 
 
 @pytest.mark.parametrize("order", [1, 2])
@@ -74,10 +72,10 @@ def test_a_smooth_contact_force_has_no_flutter():
 
 
 def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
-    """Simulation._flutter_check reads every accepted step of solver.csv (rejected
-    attempts left out), says the note in the log and returns it for summary.json; an
-    adaptive run is told to tighten time.rtol; a solver.csv it cannot read is a warning,
-    not a stop after a finished run (rank 0 alone reads it)."""
+    """oscillation.run_flutter (what a run does at its end) reads every accepted step of
+    solver.csv (rejected attempts left out), says the note in the log and returns it for
+    summary.json; an adaptive run is told to tighten time.rtol; a solver.csv it cannot read
+    is a warning, not a stop after a finished run (rank 0 alone reads it)."""
     t, force = _flutter(5e-4)
     path = tmp_path / "solver.csv"
     with open(path, "w", newline="") as out:
@@ -88,11 +86,7 @@ def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
                 w.writerow([i + 1, a + 5e-4, 1e-3, 2, 0, 1e6])
             w.writerow([i + 1, a, 5e-4, 2, 1, b])
     said = []
-    fake = SimpleNamespace(
-        problem=SimpleNamespace(transient=True, contact=object()),
-        solver_table=SimpleNamespace(path=path), comm=SimpleNamespace(rank=0),
-        cfg=SimpleNamespace(time=SimpleNamespace(adaptive=True)), log=said.append)
-    found = Simulation._flutter_check(fake)
+    found = oscillation.run_flutter(path, True, said.append)
     assert found["steps_per_period"] == pytest.approx(16.0, rel=0.01)
     assert said == [found["note"]] and "a tighter time.rtol" in said[0]
     assert math.isclose(found["bdf_frequency_ratio"],
@@ -101,7 +95,7 @@ def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
     path.write_text("step,t_s,dt_s,order,contact_force_N_per_m\n1,0.1,0.1,2,3\n")  # no
     #                                                                 accepted column
     said.clear()
-    assert Simulation._flutter_check(fake) is None
+    assert oscillation.run_flutter(path, True, said.append) is None
     assert said and said[0].startswith("warning: the contact-flutter check could not read")
 
 

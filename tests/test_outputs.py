@@ -190,3 +190,63 @@ def test_a_table_of_an_earlier_version_is_continued_with_its_own_columns(tmp_pat
     path.write_text("step,t_s,gone\n1,0.1,0\n")
     with pytest.raises(ResumeError, match="its columns are not this run's"):
         CsvTable(path, ["step", "t_s"], MPI.COMM_SELF, resume_at=len("step,t_s,gone\n"))
+
+
+def test_one_more_output_time_rewrites_only_the_newest_part_of_the_index(tmp_path):
+    """The index is in parts of PART_SIZE output times: listing one more rewrites its part
+    (and fields.xdmf only when the part is new), so the cost of an output time does not
+    grow with the run (rewriting one index of every output time did: 1.2 s an output after
+    2,000). What is read back is what was listed; an index of the one-file layout of earlier
+    versions reads too."""
+    from fsi_contact.io.xdmf_index import PART_SIZE, Entry, Item, Mesh, XdmfIndex
+
+    index = XdmfIndex(tmp_path / "fields.xdmf")
+    index.mesh = Mesh("fields/mesh.h5", "Triangle", (4, 3), (5, 2))
+    (tmp_path / "fields").mkdir()
+    index.write()
+
+    def entry(k):
+        return Entry(0.01 * k, f"fields/t_{k:06d}.h5",
+                     [Item("velocity", "Node", (5, 3), f"/Function/velocity/{k}")])
+
+    def stamps():
+        return {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("fields*.x*")}
+
+    for k in range(2 * PART_SIZE + 1):
+        before = stamps()
+        index.append(entry(k))
+        changed = {n for n, m in stamps().items() if before.get(n) != m}
+        part = f"fields_{k // PART_SIZE:05d}.xmf"
+        assert changed == ({part, "fields.xdmf"} if k % PART_SIZE == 0 else {part}), (k, changed)
+    back = XdmfIndex.read(tmp_path / "fields.xdmf")
+    assert [e.t for e in back.entries] == [e.t for e in index.entries]
+    assert back.entries[-1].items == index.entries[-1].items and back.mesh == index.mesh
+    for e in index.truncate(PART_SIZE - 1):
+        assert e.startswith("fields/t_")
+    index.write()                                          # after a truncation (resume)
+    assert sorted(p.name for p in tmp_path.glob("fields_*.xmf")) == ["fields_00000.xmf"]
+    assert len(XdmfIndex.read(tmp_path / "fields.xdmf").entries) == PART_SIZE - 1
+    old = tmp_path / "old"                 # fields.xdmf as fsi-contact 0.1 wrote it
+    old.mkdir()
+    mesh_ref = "xpointer(/Xdmf/Domain/Grid[@GridType='Uniform'][1]/*[self::Topology or " \
+        "self::Geometry])"
+    grids = "".join(
+        f'<Grid Name="{name}" GridType="Collection" CollectionType="Temporal">' + "".join(
+            f'<Grid Name="{name}" GridType="Uniform"><xi:include xpointer="{mesh_ref}"/>'
+            f'<Time Value="{t!r}"/><Attribute Name="{name}" AttributeType="Scalar" '
+            f'Center="Node"><DataItem Dimensions="5 1" NumberType="Float" Precision="8" '
+            f'Format="HDF">fields/t_{k:06d}.h5:/Function/{name}/{k}</DataItem></Attribute>'
+            "</Grid>" for k, t in enumerate((0.0, 0.5))) + "</Grid>"
+        for name in ("pressure", "gap"))
+    (old / "fields.xdmf").write_text(
+        '<?xml version="1.0"?><Xdmf xmlns:xi="http://www.w3.org/2001/XInclude" '
+        'Version="3.0"><Domain><Grid Name="mesh" GridType="Uniform"><Topology '
+        'TopologyType="Triangle" NumberOfElements="4" NodesPerElement="3"><DataItem '
+        'Dimensions="4 3" NumberType="Int" Precision="4" Format="HDF">fields/mesh.h5:'
+        '/Mesh/mesh/topology</DataItem></Topology><Geometry GeometryType="XY"><DataItem '
+        'Dimensions="5 2" NumberType="Float" Precision="8" Format="HDF">fields/mesh.h5:'
+        f'/Mesh/mesh/geometry</DataItem></Geometry></Grid>{grids}</Domain></Xdmf>')
+    earlier = XdmfIndex.read(old / "fields.xdmf")
+    assert [e.t for e in earlier.entries] == [0.0, 0.5] and earlier.mesh == index.mesh
+    assert [i.name for i in earlier.entries[1].items] == ["pressure", "gap"]
+    assert earlier.entries[1].file == "fields/t_000001.h5"

@@ -214,7 +214,7 @@ def test_a_run_stopped_by_failures_resumes_from_its_last_good_step(tmp_path):
     the run stops after all its step cuts and leaves a checkpoint of step 30, the last
     accepted one, with the controller as it was before the failed attempts. Resumed (the
     cause gone), it gives the uninterrupted numbers."""
-    from fsi_contact.simulation import SimulationStopped
+    from fsi_contact.runcontrol import SimulationStopped
     from fsi_contact.solver import SolverDiverged
 
     overrides = SEED + ["time.end=0.5"]
@@ -271,11 +271,9 @@ def test_a_note_said_before_a_stop_is_not_said_again_after_the_resume(tmp_path):
     """The unpaid-inflow note (energy.UnpaidInflowWatch, here with its threshold at 0 so
     that the paper's static inlet trips it within the first 0.05 s) is said once a run:
     the checkpoint keeps that it was said, so the resumed part does not say it again."""
-    from fsi_contact.energy import UnpaidInflowWatch
-
     cfg = config.load(CONFIGS / "seed_new.yaml", ["time.end=0.2", "output.interval=0.1"])
     sim = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True)
-    sim.inflow_watch = UnpaidInflowWatch(threshold=0.0)
+    sim.inflow_watch.threshold = 0.0
     stop_at(sim, 12)
     with pytest.raises(Interrupted, match="after 12 steps"):
         sim.run()
@@ -283,7 +281,7 @@ def test_a_note_said_before_a_stop_is_not_said_again_after_the_resume(tmp_path):
     assert log.read_text().count("kinetic energy that nothing pays for") == 1
     resumed = Simulation(cfg, tmp_path, MPI.COMM_SELF, quiet=True,
                          resume=checkpoint.latest(tmp_path, MPI.COMM_SELF))
-    resumed.inflow_watch = UnpaidInflowWatch(threshold=0.0)
+    resumed.inflow_watch.threshold = 0.0
     resumed.run()
     text = log.read_text()
     assert "resumed from" in text and resumed.steps == 20

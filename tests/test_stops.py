@@ -359,7 +359,7 @@ def test_overwrite_keeps_the_old_run_until_the_new_one_has_started(cli_env, tmp_
     assert len(r.stderr.strip().splitlines()) == 1
     untouched()
     # Ctrl-C during set-up: the old run comes back
-    proc = start(["run", CASE, "-o", outdir, "--overwrite", *short], cli_env)
+    proc = start(["run", CASE, "-o", outdir, "--overwrite", *LONG], cli_env)   # never ends
     wait_for(lambda: any(p.name.startswith(".run.replaced") for p in tmp_path.iterdir()),
              proc)
     proc.send_signal(signal.SIGINT)

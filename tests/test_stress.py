@@ -266,7 +266,7 @@ def test_dt_check_halves_an_oscillating_cell_until_it_converges_and_tells_it_apa
     oscillation converges in dt or in rtol (then the fixed steps' cells near its frequency
     are the model's too). The damped 2x loads' rtol runs from a 1 ms first step converge
     (124.4, 125.0, 125.2 Hz); from a 2 ms one rtol 1e-3 and 1e-4 take its other flutter
-    (124.2, 132.3, 132.7 Hz: docs/stress/damped_load2_branches.md), which is not shown
+    (124.2, 132.3, 132.7 Hz: docs/results/stress/damped_load2_branches.md), which is not shown
     converged."""
     case, base = CONFIGS / "seed_new_damped.yaml", ["time.adaptive=false", "time.dt=0.002"]
     cells = stress.build_grid(case, [[stress.Sweep("contact.penalty", ("1e9",))]], base)

@@ -102,3 +102,77 @@ def test_summary_has_one_schema_whatever_the_status(tmp_path):
     for result, status in ((done, "completed"), (stopped, "stopped")):
         assert tuple(result.summary) == SUMMARY_KEYS and result.status == status
         assert result.summary["unknowns"] > 0 and isinstance(result.summary["quantities"], dict)
+
+
+@pytest.fixture(scope="module")
+def scene_runs(tmp_path_factory):
+    """A Turek-Hron CFD1 run, a Hertz run, a short run of the paper's scene, and one that
+    stopped early."""
+    root = tmp_path_factory.mktemp("scenes")
+    runs = {name: api.run(CONFIGS / f"{case}.yaml", root / name, quiet=True,
+                          overrides=overrides).outdir
+            for name, case, overrides in (
+                ("cfd1", "turek_hron_cfd1", []), ("hertz", "hertz", []),
+                ("short", "seed_new", ["time.end=0.1", "output.interval=0.05"]))}
+    with pytest.raises(api.SimulationStopped):
+        api.run(CASE, root / "stopped", quiet=True, overrides=[
+            "time.end=0.05", *FAST, "solver.max_iterations=1", "solver.max_retries=0"])
+    runs["stopped"] = root / "stopped"
+    return runs
+
+
+def test_every_scene_gets_a_report_against_its_own_reference(scene_runs):
+    from fsi_contact.studies.report import report
+
+    texts = {name: path.read_text() for name, path in
+             zip(scene_runs, report(list(scene_runs.values()), figures=False), strict=True)}
+    cfd1 = texts["cfd1"]
+    assert "Completed: t = " in cfd1 and "## Against the published values" in cfd1
+    assert "CFD1; published: Turek & Hron (2006)" in cfd1
+    assert "| drag N/m | 14.3 | 14.29 | 0.00% |" in cfd1
+    hertz = texts["hertz"]
+    assert "## Against Hertz's solution" in hertz and "Johnson" in hertz
+    half_width_error = float(hertz.split("| contact half-width a (m) |")[1].split("|")[2]
+                             .strip().rstrip("%"))
+    assert 0 < half_width_error < 3                  # 0.88 % measured at refinement 0
+    short = texts["short"]
+    assert "this run wrote none of those times (it ended at t = 0.1 s)" in short
+    assert "| 0.05 | max |" in short and "| 0.1 | min |" in short       # its own tables
+    stopped = texts["stopped"]
+    assert "Stopped early: t = 0 s" in stopped and "Message: stopped at t = 0 s" in stopped
+    assert "unknowns" in stopped and "? unknowns" not in stopped
+
+
+def test_paraview_draws_the_runs_own_output_times_and_says_what_it_skipped(scene_runs,
+                                                                            cli_env):
+    import shutil
+
+    if shutil.which("pvbatch") is None or shutil.which("xvfb-run") is None:
+        pytest.skip("ParaView (pvbatch) or xvfb-run is not installed: run `make setup`")
+    short = scene_runs["short"]
+    r = fsi_contact("paraview", short, env=cli_env)
+    assert r.returncode == 0, r.stderr
+    drawn = sorted(p.name for p in short.glob("paraview_*.png"))
+    assert drawn == ["paraview_speed_t0.05.png", "paraview_speed_t0.1.png",
+                     "paraview_von_mises_t0.05.png", "paraview_von_mises_t0.1.png"]
+    r = fsi_contact("paraview", short, "--times", "0.1", "7", env=cli_env)
+    assert r.returncode == 0 and "skipped t = 7 s: not an output time" in r.stdout, r.stdout
+    r = fsi_contact("paraview", short, "--times", "7", env=cli_env)
+    assert r.returncode == 2 and "none of the times asked for" in r.stderr
+
+
+def test_on_two_ranks_a_refusal_is_one_line_and_progress_is_plain_lines(tmp_path, cli_env):
+    """Open MPI's banner after a non-zero exit buries a one-line error: --ranks runs mpirun
+    with -q. A rank's stdout is a pseudo-terminal even when mpirun's is a file: progress
+    is written as lines there, never with carriage returns."""
+    r = fsi_contact("run", CASE, "--ranks", "2", "-o", tmp_path / "bad", "--set",
+                    "contact.methd=none", env=cli_env)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == [
+        f"fsi-contact: error: {CASE}: contact.methd: unknown key (did you mean 'method'?)"]
+    assert not (tmp_path / "bad").exists()
+    r = fsi_contact("run", CASE, "-o", tmp_path / "good", "--set", "time.end=0.05",
+                    "--set", "output.fields=false", env=cli_env, mpi=2)
+    assert r.returncode == 0, r.stderr
+    assert "\r" not in r.stdout and "\nstep 1  t = 0.01 / 0.05 s" in r.stdout, r.stdout
+    assert json.loads((tmp_path / "good" / "summary.json").read_text())["ranks"] == 2

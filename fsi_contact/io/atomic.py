@@ -37,20 +37,27 @@ def replace(tmp: Path, path: Path) -> None:
     fsync_dir(path.parent)
 
 
-def write_text(path: Path, text: str) -> None:
-    """Write a text file atomically (raises OSError; the old file is then untouched)."""
+@contextlib.contextmanager
+def replacing(path: Path):
+    """Write `path` whole or not at all: yields a temporary name beside it to write; once
+    that is written and closed, it is synced and renamed over `path`. If anything fails,
+    the temporary file is removed and the old `path` is untouched."""
     path = Path(path)
     tmp = temporary_name(path)
     try:
-        with open(tmp, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
+        yield tmp
+        fsync_file(tmp)
         replace(tmp, path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp.unlink()
         raise
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write a text file atomically (raises OSError; the old file is then untouched)."""
+    with replacing(path) as tmp, open(tmp, "w") as f:
+        f.write(text)
 
 
 def remove_leftovers(folder: Path) -> None:

@@ -23,7 +23,6 @@ not the same, and the restart is refused.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import re
 import time
@@ -228,51 +227,43 @@ def _write_file(path: Path, rec: Record, keys, data, mesh: dict) -> None:
     import h5py
 
     path.parent.mkdir(exist_ok=True)
-    tmp = atomic.temporary_name(path)
-    try:
-        with h5py.File(tmp, "w") as f:
-            attrs = {"format": FORMAT, "version": __version__, "kind": rec.kind, "t": rec.t,
-                     "steps": rec.steps, "newton": rec.newton, "rejected": rec.rejected,
-                     "wall_seconds": rec.wall, "ranks": rec.ranks, "config": rec.config,
-                     "written": time.strftime("%Y-%m-%d %H:%M:%S"),
-                     # t of the mesh motion's fallback to Winslow's (NaN: none)
-                     "mesh_motion_switched": _nan(rec.extra.get("mesh_motion_switched")),
-                     # the unpaid-inflow note said (energy.UnpaidInflowWatch): not again
-                     "inflow_noted": bool(rec.extra.get("inflow_noted", False))}
-            f.attrs.update(attrs)
-            f["keys"] = keys
-            for name, values in data.items():
-                f[name] = values
-            st = f.require_group("stepper")
-            for k, v in _scalars(rec).items():
-                st.attrs[k] = v
-            if rec.kind != "transient":               # the sweep's states are not fields
-                st["raw_states"] = np.asarray(rec.stepper["states"])
-            sv = f.require_group("solver")
-            sv.attrs["jacobian_alpha"] = _nan(rec.solver["jacobian_alpha"])
-            sv.attrs["fresh_next"] = rec.solver["fresh_next"]
-            for which, point in rec.solver["points"].items():
-                if point is not None:
-                    g = sv.require_group(which)
-                    for k in ("t", "alpha0", "dt"):
-                        g.attrs[k] = point[k]
-            out = f.require_group("outputs")
-            for k, v in rec.outputs.items():
-                out.attrs[k] = v
-            energy = rec.extra.get("energy")
-            if energy is not None:              # the energy balance's last step (energy.py)
-                g = f.require_group("energy")
-                g.attrs["energy"] = energy[0]
-                for k, v in energy[1].items():
-                    g.attrs[k] = v
-            for k, v in mesh.items():
-                f[f"mesh/{k}"] = v
-        atomic.fsync_file(tmp)
-        atomic.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+    with atomic.replacing(path) as tmp, h5py.File(tmp, "w") as f:
+        attrs = {"format": FORMAT, "version": __version__, "kind": rec.kind, "t": rec.t,
+                 "steps": rec.steps, "newton": rec.newton, "rejected": rec.rejected,
+                 "wall_seconds": rec.wall, "ranks": rec.ranks, "config": rec.config,
+                 "written": time.strftime("%Y-%m-%d %H:%M:%S"),
+                 # t of the mesh motion's fallback to Winslow's (NaN: none)
+                 "mesh_motion_switched": _nan(rec.extra.get("mesh_motion_switched")),
+                 # the unpaid-inflow note said (energy.UnpaidInflowWatch): not again
+                 "inflow_noted": bool(rec.extra.get("inflow_noted", False))}
+        f.attrs.update(attrs)
+        f["keys"] = keys
+        for name, values in data.items():
+            f[name] = values
+        st = f.require_group("stepper")
+        for k, v in _scalars(rec).items():
+            st.attrs[k] = v
+        if rec.kind != "transient":               # the sweep's states are not fields
+            st["raw_states"] = np.asarray(rec.stepper["states"])
+        sv = f.require_group("solver")
+        sv.attrs["jacobian_alpha"] = _nan(rec.solver["jacobian_alpha"])
+        sv.attrs["fresh_next"] = rec.solver["fresh_next"]
+        for which, point in rec.solver["points"].items():
+            if point is not None:
+                g = sv.require_group(which)
+                for k in ("t", "alpha0", "dt"):
+                    g.attrs[k] = point[k]
+        out = f.require_group("outputs")
+        for k, v in rec.outputs.items():
+            out.attrs[k] = v
+        energy = rec.extra.get("energy")
+        if energy is not None:              # the energy balance's last step (energy.py)
+            g = f.require_group("energy")
+            g.attrs["energy"] = energy[0]
+            for k, v in energy[1].items():
+                g.attrs[k] = v
+        for k, v in mesh.items():
+            f[f"mesh/{k}"] = v
 
 
 def _nan(value):

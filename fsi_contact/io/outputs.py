@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import sys
 import time
@@ -19,7 +20,7 @@ import numpy as np
 from dolfinx import fem
 
 from ..errors import OutputError
-from .atomic import fsync_file, remove_leftovers, replace, temporary_name
+from .atomic import remove_leftovers, replacing
 from .failures import WriteFailures
 from .gathered import GatheredMesh, NodalValues
 from .terminal import on_a_terminal
@@ -76,6 +77,21 @@ class RunLog:
             self._terminal(lambda: print(line, flush=True))
             self._last_progress = now
 
+    def step(self, trial, info, verdict, run, t_start: float, end: float, adaptive: bool,
+             transient: bool = True) -> None:
+        """The progress line after an accepted step: where, how, and the time left (from
+        the simulated time done this session; none from its first 1 %, where an adaptive
+        run's steps are 1e-8 of it)."""
+        wall = run.wall()
+        done = run.t - t_start
+        eta = wall * (end - run.t) / done if done >= 0.01 * (end - t_start) else math.nan
+        order = f"BDF{trial.order}  " if transient else ""
+        err = f"err {verdict.error:.2f}  " if verdict and math.isfinite(verdict.error) \
+            and adaptive else ""
+        self.progress(f"step {run.steps}  t = {run.t:.5g} / {end:g} s  dt = {trial.h:.3g} s  "
+                      f"{order}Newton {info.iterations}  {err}rejected {run.rejected}  "
+                      f"elapsed {_clock(wall)}  left ~{_clock(eta)}")
+
     def _end_progress(self) -> None:
         if self._progress_open:
             self._progress_open = False
@@ -102,6 +118,15 @@ class RunLog:
         self._end_progress()
         if self.file:
             self._drop()
+
+
+def _clock(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}h{m:02d}m" if h else (f"{m}m{s:02d}s" if m else f"{s}s")
 
 
 class FieldWriter:
@@ -164,18 +189,9 @@ class FieldWriter:
         """Rank 0: one complete, synced HDF5 file under its final name."""
         import h5py
 
-        final = self.folder / name
-        tmp = temporary_name(final)
-        try:
-            with h5py.File(tmp, "w") as f:
-                for key, value in datasets.items():
-                    f[key] = value
-            fsync_file(tmp)
-            replace(tmp, final)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                tmp.unlink()
-            raise
+        with replacing(self.folder / name) as tmp, h5py.File(tmp, "w") as f:
+            for key, value in datasets.items():
+                f[key] = value
 
     def _write_mesh(self) -> None:
         m = self.mesh

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import OutputError
+from . import atomic
 from .rank0 import on_rank0
 
 MARKER = ".fsi-contact"
@@ -54,8 +55,6 @@ def kind_of(folder: Path) -> str | None:
 
 def mark(folder: Path, kind: str) -> None:
     """Write the marker (rank 0; raises OSError)."""
-    from . import atomic
-
     text = json.dumps({"made_by": "fsi-contact", "kind": kind, "version": __version__,
                        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
     atomic.write_text(Path(folder) / MARKER, text + "\n")

@@ -14,16 +14,43 @@ def lame(young_modulus: float, poisson_ratio: float) -> tuple[float, float]:
     return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
 
 
-def _stiffness(E, lmbda, mu):
+def stiffness(E, lmbda, mu):
+    """C : E, the isotropic elasticity tensor applied to a strain."""
     return lmbda * ufl.tr(E) * ufl.Identity(E.ufl_shape[0]) + 2 * mu * E
 
 
+def strain_rate(d, v):
+    """dE/dt = sym(F^T Grad v)."""
+    return ufl.sym(deformation_gradient(d).T * ufl.grad(v))
+
+
 def second_piola(d, lmbda, mu, v=None, beta=0.0):
-    F = deformation_gradient(d)
-    E = green_strain(F)
+    E = green_strain(deformation_gradient(d))
     if v is not None and beta:
-        E = E + beta * ufl.sym(F.T * ufl.grad(v))       # + beta dE/dt
-    return _stiffness(E, lmbda, mu)
+        E = E + beta * strain_rate(d, v)                # + beta dE/dt
+    return stiffness(E, lmbda, mu)
+
+
+def strain_energy(d, lmbda, mu):
+    """W = E : C : E / 2 per unit reference volume."""
+    E = green_strain(deformation_gradient(d))
+    return 0.5 * ufl.inner(stiffness(E, lmbda, mu), E)
+
+
+def damping_dissipation(d, v, lmbda, mu, beta):
+    """The Kelvin-Voigt part's power per unit reference volume, beta dE/dt : C : dE/dt."""
+    rate = strain_rate(d, v)
+    return beta * ufl.inner(stiffness(rate, lmbda, mu), rate)
+
+
+def out_of_plane_stress(d, lmbda):
+    """Plane strain: E_zz = 0, so S_zz = lambda tr(E) (of the in-plane E)."""
+    return lmbda * ufl.tr(green_strain(deformation_gradient(d)))
+
+
+def linear_stress(u, lmbda, mu):
+    """Small-strain stress C : sym(grad u) (the structure linearised at rest)."""
+    return stiffness(ufl.sym(ufl.grad(u)), lmbda, mu)
 
 
 def first_piola(d, lmbda, mu, v=None, beta=0.0):

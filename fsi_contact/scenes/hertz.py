@@ -16,8 +16,9 @@ import math
 from dataclasses import dataclass, field
 
 from ..conditions import Fixed, Scales
-from ..config import Solid, TimeFunction, spec
+from ..config_fields import Solid, TimeFunction, spec
 from ..errors import GeometryError
+from .base import Physics
 from .gmsh_tools import add_physical_groups, midpoint, refine_towards, set_mesh_options
 
 
@@ -112,8 +113,6 @@ class Hertz:
 
     @staticmethod
     def physics(cfg):
-        from . import Physics
-
         return Physics(fluid=False, structure=True, mesh_motion=False,
                        contact=cfg.contact.method != "none",
                        transient=cfg.time.scheme != "steady")

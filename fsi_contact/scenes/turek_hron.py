@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..conditions import BodyForce, Fixed, FluidForce, PointDisplacement, Scales
-from ..config import Fluid, Solid, TimeFunction, spec
+from ..config_fields import Fluid, Solid, TimeFunction, spec
 from ..errors import GeometryError
+from .base import Physics
 from .gmsh_tools import add_physical_groups, midpoint, refine_towards, set_mesh_options
 
 
@@ -169,8 +170,6 @@ class _TurekHron:
 
     @classmethod
     def physics(cls, cfg):
-        from . import Physics
-
         return Physics(fluid=cls.with_fluid, structure=cls.flag_deformable,
                        mesh_motion=cls.with_fluid and cls.flag_deformable, contact=False,
                        transient=cfg.time.scheme != "steady")

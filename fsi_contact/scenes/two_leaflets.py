@@ -22,8 +22,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..conditions import Fixed, FluidForce, NormalPressure, PointDisplacement, Scales
-from ..config import Fluid, Solid, TimeFunction, spec
+from ..config_fields import Fluid, Solid, TimeFunction, spec
 from ..errors import GeometryError
+from .base import Physics
 from .gmsh_tools import add_physical_groups, refine_towards, set_mesh_options
 
 
@@ -31,7 +32,8 @@ from .gmsh_tools import add_physical_groups, refine_towards, set_mesh_options
 class Geometry:
     """Lengths of the seed scene. The paper gives none: these defaults are plausible mitral
     sizes (leaflets 0.6 mm thick, 15 mm long), calibrated so that the new method's t = 10 s
-    values land near the paper's Tables 3-4 (README "Calibration", docs/calibration/)."""
+    values land near the paper's Tables 3-4 (docs/paper-scene.md "Calibration",
+    docs/results/calibration/)."""
 
     conduit_width: float = spec(0.008, unit="m", gt=0.0, le=1.0, doc="inner width of a conduit")
     conduit_length: float = spec(0.064, unit="m", gt=0.0, le=1.0, doc="length along y")
@@ -233,8 +235,6 @@ def _leaflet_measures(g) -> dict[str, float]:
 
 
 def _fluid_physics(cfg, fluid: bool):
-    from . import Physics
-
     contact = cfg.contact.method != "none"
     return Physics(fluid=fluid, structure=True, mesh_motion=fluid, contact=contact,
                    transient=cfg.time.scheme != "steady")

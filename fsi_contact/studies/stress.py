@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import config
+from ..io import atomic
 from ..io.run_folder import STRESS, claim
 from ..io.tables import read_table
 from ..oscillation import MIN_CONTACT_S, contact_history
@@ -259,7 +260,7 @@ def dt_check_rtol(case: Path, cells: list[Cell], results: list[Result], study: i
     converging, with adaptive steps at each rtol of RTOL_CHECK (its dt the first step):
     the error control resolves a flutter at a cost fixed steps reach only below dt/16 (the
     damped 1x gap 1 mm converges by dt/8; the 2x loads by neither: two coexisting flutters,
-    docs/stress/damped_load2_branches.md). A step the grid already has shares that cell's
+    docs/results/stress/damped_load2_branches.md). A step the grid already has shares that cell's
     folder."""
     extra = []
     for at in _still_oscillating(results, study, _dt_label(DT_CHECK_HALVINGS),
@@ -304,9 +305,7 @@ def _read_verdict(folder: Path) -> Verdict | None:
 
 
 def _write_verdict(folder: Path, v: Verdict) -> None:
-    tmp = folder / "cell.json.tmp"
-    tmp.write_text(json.dumps(dataclasses.asdict(v), indent=1) + "\n")
-    tmp.replace(folder / "cell.json")
+    atomic.write_text(folder / "cell.json", json.dumps(dataclasses.asdict(v), indent=1) + "\n")
 
 
 def classify(status: str, message: str) -> str:
@@ -824,16 +823,12 @@ def write_report(out: Path, case: Path, studies: list[list[Sweep]], cells: list[
                          "model_oscillation": r.model_oscillation, **r.metrics,
                          "message": r.verdict.message})
     md = out / "stress.md"
-    tmp = md.with_suffix(".md.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(md)
+    atomic.write_text(md, "\n".join(lines) + "\n")
     names = list(dict.fromkeys(k for r in rows for k in r))
-    tmp = out / "stress.csv.tmp"
-    with open(tmp, "w", newline="") as f:
+    with atomic.replacing(out / "stress.csv") as tmp, open(tmp, "w", newline="") as f:
         w = csv.DictWriter(f, names)
         w.writeheader()
         w.writerows(rows)
-    tmp.replace(out / "stress.csv")
     return md
 
 

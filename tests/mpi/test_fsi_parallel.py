@@ -59,13 +59,13 @@ def test_the_winslow_fallback_on_two_ranks_gives_the_serial_run(monkeypatch):
     runs = []
     for comm in (MPI.COMM_WORLD, MPI.COMM_SELF):
         sim = Simulation(cfg, None, comm, quiet=True)
-        guard = sim.min_mesh_jacobian
+        guard = sim.guard.min_jacobian
 
         def staged(sim=sim, guard=guard):
             jmin, where = guard()
             harmonic = sim.problem.mesh_motion_kind == "harmonic"
             return (0.01 if harmonic and sim.problem.t > 0.0137 else jmin), where
-        monkeypatch.setattr(sim, "min_mesh_jacobian", staged)
+        monkeypatch.setattr(sim.guard, "min_jacobian", staged)
         sim.run()
         runs.append(sim)
     world, serial = runs
