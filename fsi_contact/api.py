@@ -30,6 +30,7 @@ from .errors import FsiContactError, OutputError
 from .io import atomic, checkpoint
 from .io.rank0 import on_rank0
 from .io.run_folder import RUN, NewRun, absolute, check_kind, in_use, running
+from .io.run_folder import adopt as mark_earlier_run
 from .io.tables import read_table
 from .runcontrol import Interrupted, WriteStopped
 from .simulation import Simulation, SimulationStopped
@@ -112,10 +113,17 @@ def run(case: str | Path | dict | Config, outdir: str | Path | None = None, *,
     outdir = Path(outdir) if outdir is not None else Path("results") / name
     with StopRequests():
         folder = NewRun.prepare(outdir, overwrite, case_file, comm)
-        with running(folder.outdir, comm):
-            sim = _start(lambda: Simulation(cfg, folder.outdir, comm, quiet), folder)
-            sim.run()
-    return _result(folder.outdir, comm)
+        try:
+            with running(folder.outdir, comm, taken=True):
+                sim = Simulation(cfg, folder.outdir, comm, quiet)
+                _started(sim)
+                folder.keep()
+                sim.run()
+        except BaseException:
+            if not folder.kept:          # failed or stopped before it started: undo it
+                folder.undo()
+            raise
+    return Result(folder.outdir, sim.control.summary_data)
 
 
 def resume(outdir: str | Path, overrides: list[str] | tuple[str, ...] = (), *,
@@ -131,8 +139,6 @@ def resume(outdir: str | Path, overrides: list[str] | tuple[str, ...] = (), *,
         check_kind(outdir, RUN, shown)
         if message := in_use(outdir):
             raise OutputError(f"{shown}: {message}")
-        for d in (outdir, checkpoint.folder(outdir)):
-            atomic.remove_leftovers(d)
         try:
             return json.loads((outdir / "summary.json").read_text())
         except (OSError, ValueError):
@@ -148,10 +154,11 @@ def resume(outdir: str | Path, overrides: list[str] | tuple[str, ...] = (), *,
     finished = summary.get("status") == "completed"
     if meta is None:
         raise OutputError(f"{shown}: " + (
-            "the run finished and left no checkpoint to go on from (fsi-contact before "
-            "0.2 wrote none at the end); run the case again with the later time.end"
-            if finished else "no checkpoint to resume from (a run writes one when it stops "
-            "early, every output.checkpoint_interval, and at its end)"))
+            "the run finished but left no checkpoint to go on from (fsi-contact 0.1 wrote "
+            "none at the end, nor does a run whose last write failed); run the case again "
+            "with the later time.end" if finished else "no checkpoint to resume from (a "
+            "run writes one when it stops early, every output.checkpoint_interval, and at "
+            "its end)"))
     cfg = config.load(f"{meta.path}", overrides, raw=yaml.safe_load(meta.config))
     if cfg.time.end < meta.t - 1e-12 * max(1.0, meta.t):
         raise config.ConfigError(f"time.end: {cfg.time.end:g} s is before the checkpoint's "
@@ -162,32 +169,28 @@ def resume(outdir: str | Path, overrides: list[str] | tuple[str, ...] = (), *,
                           f"time.end); to go on, give a later end: fsi-contact resume {shown} "
                           "--set time.end=SECONDS")
     with StopRequests(), running(outdir, comm):
-        sim = _start(lambda: Simulation(cfg, outdir, comm, quiet, resume=meta), None)
+        on_rank0(lambda: [atomic.remove_leftovers(d)          # a killed run's temporaries
+                          for d in (outdir, checkpoint.folder(outdir))], comm)
+        sim = Simulation(cfg, outdir, comm, quiet, resume=meta)
+        _started(sim)
         sim.run()
-    return _result(outdir, comm)
+    return Result(outdir, sim.control.summary_data)
 
 
-def _result(outdir: Path, comm) -> Result:
-    return Result(outdir, on_rank0(lambda: json.loads((outdir / "summary.json").read_text()),
-                                   comm))
+def adopt(outdir: str | Path, comm=None) -> None:
+    """Mark a run folder written by fsi-contact 0.1 (which wrote no marker) as a run
+    folder, so that resume, report and paraview take it."""
+    on_rank0(lambda: mark_earlier_run(absolute(outdir), str(outdir)), comm)
 
 
-def _start(make, folder: NewRun | None) -> Simulation:
-    """Set up a run; until it has started, a failure or a stop request undoes the folder."""
-    try:
-        sim = make()
-        signum = StopRequests._active.signum if StopRequests._active else 0
-        if signum:
-            raise Interrupted(f"interrupted during set-up ({signal_name(signum)}); nothing "
-                              "was run", 128 + signum)
-    except BaseException:
-        if folder is not None:
-            folder.undo()
-        raise
-    if folder is not None:
-        folder.keep()
-    return sim
+def _started(sim: Simulation) -> None:
+    """A stop asked for during set-up: nothing was run (the caller undoes the folder)."""
+    signum = StopRequests._active.signum if StopRequests._active else 0
+    if signum:
+        raise Interrupted(f"interrupted during set-up ({signal_name(signum)}); nothing "
+                          "was run", 128 + signum)
 
 
 __all__ = ["Config", "FsiContactError", "Interrupted", "RESUMABLE", "Result",
-           "SimulationStopped", "WriteStopped", "load_config", "open_run", "resume", "run"]
+           "SimulationStopped", "WriteStopped", "adopt", "load_config", "open_run", "resume",
+           "run"]

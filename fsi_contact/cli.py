@@ -71,6 +71,9 @@ def _parser() -> argparse.ArgumentParser:
                          "(repeatable)")
     sp.add_argument("--ranks", type=int, metavar="N",
                     help="run on N MPI ranks (mpirun -q -n N; Ctrl-C stops cleanly)")
+    sp = sub.add_parser("adopt", help="mark a run folder that fsi-contact 0.1 wrote (no "
+                        "marker) as a run folder, for resume, report and paraview")
+    sp.add_argument("outdir", metavar="OUTDIR")
     sp = sub.add_parser("report", help="report.md (+ html, figures) in each run folder")
     sp.add_argument("outdirs", nargs="+", metavar="OUTDIR")
     sp.add_argument("--no-figures", action="store_true", help="tables and claims only")
@@ -227,6 +230,8 @@ def cmd_paraview(args) -> int:
 
 
 def cmd_calibrate(args) -> int:
+    if _rank() != 0:                # each run is serial (COMM_SELF): one process drives
+        return 0
     from .studies import calibration
 
     configs = Path(__file__).resolve().parents[1] / "configs"
@@ -299,6 +304,14 @@ def cmd_resume(args) -> int:
     return _resume(args.outdir, args.overrides)
 
 
+def cmd_adopt(args) -> int:
+    from . import api
+
+    api.adopt(args.outdir)
+    say(f"{args.outdir}: marked as a run folder")
+    return 0
+
+
 def _resume(outdir: str, overrides: list[str]) -> int:
     from . import api
 
@@ -310,6 +323,7 @@ def _resume(outdir: str, overrides: list[str]) -> int:
 
 
 COMMANDS = {"validate": cmd_validate, "mesh": cmd_mesh, "run": cmd_run, "resume": cmd_resume,
+            "adopt": cmd_adopt,
             "bench": cmd_bench, "stress": cmd_stress,
             "calibrate": cmd_calibrate, "report": cmd_report, "paraview": cmd_paraview}
 

@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 import yaml
 
-from .config_fields import Fluid, Solid, TimeFunction, spec
+from .config_fields import Fluid, Solid, TimeFunction, number_text, spec
 from .errors import ConfigError
 from .scenes import SCENES
 
@@ -252,19 +252,17 @@ class Config:
 
 def _material_hints() -> dict[tuple[type, str], tuple[float, float, Any]]:
     """(section class, key) -> (low, high, what the value probably meant)."""
-    def g(x):                        # 5e6, not 5e+06
-        return f"{x:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
-
     def modulus(v):
         return (f"softer than any tissue or gel (1 kPa and up); if MPa was meant, write "
-                f"{g(v * 1e6)} (kPa: {g(v * 1e3)})") if v < 1e3 else ""
+                f"{number_text(v * 1e6)} (kPa: {number_text(v * 1e3)})") if v < 1e3 else ""
 
     def density(v):
-        return f"a gas's density; if g/cm^3 was meant, write {g(v * 1e3)}" if v < 100 else ""
+        return f"a gas's density; if g/cm^3 was meant, write {number_text(v * 1e3)}" \
+            if v < 100 else ""
 
     def viscosity(v):
         return (f"thicker than honey (water 1e-3, blood about 3.5e-3 Pa s); if mPa s was "
-                f"meant, write {g(v * 1e-3)}") if v > 2.0 else (
+                f"meant, write {number_text(v * 1e-3)}") if v > 2.0 else (
                     "thinner than any liquid (water 1e-3 Pa s)" if v < 1e-6 else "")
 
     return {(Solid, "young_modulus"): modulus, (Solid, "density"): density,

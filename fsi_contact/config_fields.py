@@ -10,6 +10,11 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 
+def number_text(x: float) -> str:
+    """A number as a config would spell it: 5e6, not 5e+06."""
+    return f"{x:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
+
+
 def spec(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "",
          gt: float | None = None, ge: float | None = None,
          lt: float | None = None, le: float | None = None,

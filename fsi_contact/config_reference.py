@@ -16,6 +16,7 @@ import typing
 from typing import Any, Literal
 
 from . import config
+from .config_fields import number_text
 from .scenes import SCENES
 
 COMMON = ("contact", "time", "mesh", "output", "solver", "numerics")
@@ -35,14 +36,10 @@ def _type(t: Any) -> str:
         t, getattr(t, "__name__", str(t)))
 
 
-def _g(x: float) -> str:
-    """A number as a config would spell it: 5e6, not 5e+06."""
-    return f"{x:g}".replace("e+0", "e").replace("e+", "e").replace("e-0", "e-")
-
-
 def _range(meta) -> str:
-    parts = [f"{sym} {_g(meta[key])}" for key, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"),
-                                                      ("le", "<=")) if meta.get(key) is not None]
+    bounds = (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+    parts = [f"{sym} {number_text(meta[key])}" for key, sym in bounds
+             if meta.get(key) is not None]
     return ", ".join(parts)
 
 
@@ -54,7 +51,7 @@ def _default(value: Any) -> str:
     if isinstance(value, dict):
         return "{}" if not value else str(value)
     if isinstance(value, float):
-        return _g(value)
+        return number_text(value)
     return str(value)
 
 

@@ -41,6 +41,21 @@ SUMMARY_KEYS = ("status", "message", "version", "scene", "t_s", "t_end_s", "step
 
 
 @dataclass
+class RunSummary:
+    """What Simulation.run() returns (summary.json has it all, and more)."""
+
+    steps: int
+    t_s: float
+    seconds_wall: float
+    seconds_jit: float
+    unknowns: int
+    newton_iterations: int
+    quantities: dict[str, float]
+    rejected: int = 0
+    seconds_setup: float = 0.0
+
+
+@dataclass
 class Progress:
     """How far a run is: the simulated time, the counters, the wall clock of this session."""
 
@@ -75,10 +90,10 @@ class RunControl:
         self.record: checkpoint.Record | None = None   # the last safe point
         self.good: checkpoint.Record | None = None     # ... right after an accepted step
         self.written: checkpoint.Record | None = None  # the last checkpoint written
-        self.last_file: Path | None = None
         self.resume_meta = resume
         self.previous_wall = 0.0                       # wall seconds of earlier sessions
         self.restarts = 0
+        self.summary_data: dict = {}                  # what summary.json holds (all ranks)
         self._wall_mark = time.monotonic()
         # names of the dofs and the mesh, once (collective; only with an output folder)
         self.names = checkpoint.DofNames(problem) if outdir else None
@@ -95,14 +110,24 @@ class RunControl:
         pb, run = self.problem, self.progress
         tau = pb.contact.tau.x.array.copy() if pb.contact and pb.contact.tau_is_field \
             else None
-        extra = {}
-        for part in self.parts:
-            extra |= part.state()
         return checkpoint.Record(
             kind=kind, t=run.t, steps=run.steps, newton=run.newton, rejected=run.rejected,
             w=pb.w.x.array.copy(), tau=tau, stepper=stepper.state(),
             solver=self.solver.reuse_state(), outputs=self.outputs.sizes(), wall=self.wall(),
-            config=self.config_yaml, ranks=self.comm.size, extra=extra)
+            config=self.config_yaml, ranks=self.comm.size, extra=self._extra())
+
+    def _extra(self) -> dict:
+        """What the parts keep in a checkpoint beside the solution."""
+        extra = {}
+        for part in self.parts:
+            extra |= part.state()
+        return extra
+
+    def _is_written(self, record: checkpoint.Record) -> bool:
+        """Is the last checkpoint written this record's state?"""
+        w = self.written
+        return w is not None and w.steps == record.steps and w.t == record.t \
+            and w.stepper["failures"] == record.stepper["failures"]
 
     def safe_point(self, stepper, kind: str = "transient") -> None:
         """Collective, once per step: stop, or checkpoint, where every rank agrees."""
@@ -141,7 +166,7 @@ class RunControl:
         except OSError as e:
             self.failures.first = self.failures.first or str(e)
             return None
-        self.written, self.last_file = record, path
+        self.written = record
         return path
 
     def wall(self) -> float:
@@ -188,9 +213,7 @@ class RunControl:
         note = ""
         record = self.good if last_good else self.record
         if checkpoint_it and record is not None and self.failures.first is None:
-            if self.written is None or self.written.steps != record.steps \
-                    or self.written.t != record.t or self.written.stepper["failures"] \
-                    != record.stepper["failures"]:
+            if not self._is_written(record):
                 self.checkpoint(record)
             if self.written is not None and self.failures.first is None:
                 note = (f"; checkpoint of t = {self.written.t:.6g} s (step "
@@ -207,39 +230,41 @@ class RunControl:
 
     def finished(self, stepper, flutter: dict | None) -> None:
         """A run that reached its end: a checkpoint of its last step (a later time.end goes
-        on from there: `resume OUTDIR --set time.end=LATER`), then summary.json."""
+        on from there: `resume OUTDIR --set time.end=LATER`), then summary.json. A write
+        that failed in the last steps (no safe point came after it) stops it instead, with
+        no checkpoint: it would record a table cut short (collective)."""
+        failed = self.comm.allgather(self.failures.first)
+        if any(failed):
+            raise WriteStopped(f"stopped at t = {self.progress.t:.6g} s (step "
+                               f"{self.progress.steps}): {next(m for m in failed if m)}; "
+                               "outputs up to then are kept")
         if self.names is not None:
             record = self.capture(stepper, "transient" if self.problem.transient
                                   else "steady")
-            if self.written is None or self.written.steps != record.steps \
-                    or self.written.t != record.t:
-                if self.checkpoint(record) is None:
-                    self.log(f"warning: no final checkpoint ({self.failures.first}): the "
-                             "run cannot be extended to a later time.end")
+            if not self._is_written(record) and self.checkpoint(record) is None:
+                self.log(f"warning: no final checkpoint ({self.failures.first}): the "
+                         "run cannot be extended to a later time.end")
         self.summary("completed", flutter=flutter)
 
     def summary(self, status: str, message: str = "", flutter: dict | None = None) -> None:
-        """summary.json (rank 0, atomically): how the run ended and its numbers, with the
-        same keys whatever the status (SUMMARY_KEYS)."""
+        """How the run ended and its numbers (`summary_data`, every rank), with the same
+        keys whatever the status (SUMMARY_KEYS); summary.json (rank 0, atomically)."""
+        run, extra = self.progress, self._extra()
+        self.summary_data = {
+            "status": status, "message": message, "version": __version__,
+            "scene": self.cfg.scene, "t_s": run.t, "t_end_s": self.cfg.time.end,
+            "steps": run.steps, "newton_iterations": run.newton, "rejected": run.rejected,
+            "restarts": self.restarts, "ranks": self.comm.size,
+            "unknowns": self.problem.W.dofmap.index_map.size_global,
+            "seconds_wall": run.wall(), "seconds_wall_total": self.wall(),
+            "seconds_setup": self.seconds_setup, "seconds_jit": self.problem.timers.jit,
+            "quantities": dict(self.outputs.last_quantities),
+            "mesh_motion_switched_s": extra.get("mesh_motion_switched"), "flutter": flutter}
         if self.outdir is None or self.comm.rank != 0:
             return
-        run, extra = self.progress, {}
-        for part in self.parts:
-            extra |= part.state()
-        data = {"status": status, "message": message, "version": __version__,
-                "scene": self.cfg.scene, "t_s": run.t, "t_end_s": self.cfg.time.end,
-                "steps": run.steps, "newton_iterations": run.newton,
-                "rejected": run.rejected, "restarts": self.restarts, "ranks": self.comm.size,
-                "unknowns": self.problem.W.dofmap.index_map.size_global,
-                "seconds_wall": run.wall(), "seconds_wall_total": self.wall(),
-                "seconds_setup": self.seconds_setup, "seconds_jit": self.problem.timers.jit,
-                "quantities": dict(self.outputs.last_quantities),
-                "mesh_motion_switched_s": extra.get("mesh_motion_switched"),
-                "flutter": flutter}
-        assert tuple(data) == SUMMARY_KEYS          # one schema (docs/outputs.md)
         try:
             atomic.write_text(self.outdir / "summary.json",
-                              json.dumps(data, indent=1, default=float) + "\n")
+                              json.dumps(self.summary_data, indent=1, default=float) + "\n")
         except OSError as e:
             self.log(f"warning: {atomic.describe(e, self.outdir / 'summary.json')}")
 

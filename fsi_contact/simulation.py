@@ -7,7 +7,6 @@ restart and summary.json (runcontrol), the run's own flutter (oscillation)."""
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,22 +27,16 @@ from .oscillation import run_flutter
 from .problem import Problem
 from .quantities import Quantities
 from .run_outputs import RunOutputs
-from .runcontrol import Interrupted, Progress, RunControl, SimulationStopped, WriteStopped
+from .runcontrol import (
+    Interrupted,
+    Progress,
+    RunControl,
+    RunSummary,
+    SimulationStopped,
+    WriteStopped,
+)
 from .solver import NewtonSolver, SolverDiverged
 from .timestepping import StepFailure, Stepper, StepperSettings, output_times
-
-
-@dataclass
-class RunSummary:
-    steps: int
-    t_s: float
-    seconds_wall: float
-    seconds_jit: float
-    unknowns: int
-    newton_iterations: int
-    quantities: dict[str, float]
-    rejected: int = 0
-    seconds_setup: float = 0.0
 
 
 class Simulation:
@@ -52,10 +45,11 @@ class Simulation:
         """resume: a checkpoint.Meta to continue from (its run folder is `outdir`)."""
         self.cfg, self.outdir, self.comm = cfg, outdir, comm
         self.failures = WriteFailures()
-        if outdir is not None:       # config.yaml, the resolved case, by rank 0
-            on_rank0(lambda: (run_folder.enter(outdir, fresh=resume is None),
-                              atomic.write_text(outdir / "config.yaml", cfg.to_yaml())),
-                     comm, oserror=lambda e: atomic.describe(e, outdir / "config.yaml"))
+        if outdir is not None:
+            on_rank0(lambda: run_folder.enter(outdir, fresh=resume is None), comm,
+                     oserror=lambda e: atomic.describe(e))
+            if resume is None:
+                self._write_config()
         self.log = RunLog(outdir / "log.txt" if outdir else None, comm, quiet, self.failures)
         for line in config.warnings(cfg) if resume is None else ():
             self.log(f"warning: {line}")
@@ -85,6 +79,14 @@ class Simulation:
                                   self.log, self.failures,
                                   [self.energy, self.guard, self.inflow_watch],
                                   self.seconds_setup, resume)
+        if outdir is not None and resume is not None:
+            self._write_config()                   # once set-up has taken the changes
+
+    def _write_config(self) -> None:
+        """config.yaml, the resolved case (rank 0; a failure reaches every rank)."""
+        path = self.outdir / "config.yaml"
+        on_rank0(lambda: atomic.write_text(path, self.cfg.to_yaml()), self.comm,
+                 oserror=lambda e: atomic.describe(e, path))
 
     # the run's counters and last values, as the tests and scripts read them
     t = property(lambda self: self.run_state.t)
@@ -97,15 +99,10 @@ class Simulation:
     series = property(lambda self: self.outputs.series)
     step_series = property(lambda self: self.outputs.step_series)
 
-    def min_mesh_jacobian(self) -> tuple[float, np.ndarray]:
-        return self.guard.min_jacobian()
-
-    def write_output(self, t: float) -> None:
-        self.outputs.write(t)
-
     # ------------------------------------------------------------------ the run
     def run(self) -> RunSummary:
         run, control = self.run_state, self.control
+        run.t, run.steps, run.newton, run.rejected = 0.0, 0, 0, 0   # a resume sets them
         run.wall_start = time.perf_counter()
         with control.requests:
             try:
@@ -113,11 +110,7 @@ class Simulation:
                 self.log(f"done: {run.steps} steps to t = {run.t:.6g} s in {run.wall():.1f} s "
                          f"({run.newton} Newton iterations, {run.rejected} rejected or "
                          "retried attempts)")
-                flutter = run_flutter(self.outputs.solver.path, self.cfg.time.adaptive,
-                                      self.log) if self.problem.transient and \
-                    self.problem.contact is not None and self.outputs.solver and \
-                    self.comm.rank == 0 else None
-                control.finished(self.stepper, flutter)
+                control.finished(self.stepper, self._flutter())
             except Interrupted as e:
                 raise Interrupted(control.stopped("interrupted", f"{e}; outputs up to then "
                                                   "are kept"), e.exit_status) from None
@@ -159,7 +152,7 @@ class Simulation:
         stepper = self.stepper = Stepper(self.vibrations.settings(cfg), 0.0, pb.w.x.array,
                                          targets, self.error_norm, algebraic)
         if not self.control.resume(stepper):
-            self.write_output(0.0)
+            self.outputs.write(0.0)
         if self.energy.previous is None:     # a fresh run (a resumed one has it back)
             self.energy.start()
         t_start, backup = run.t, pb.snapshot()
@@ -214,7 +207,7 @@ class Simulation:
             run.newton += info.iterations
             t2 = time.perf_counter()
             if np.any(np.isclose(targets, run.t, rtol=0, atol=1e-9 * end)):
-                self.write_output(run.t)
+                self.outputs.write(run.t)
             if cfg.output.series:
                 self.outputs.write_series(run.t)
             seconds_output = time.perf_counter() - t2
@@ -267,10 +260,18 @@ class Simulation:
             run.newton += info.iterations
             t2 = time.perf_counter()
             if np.any(np.isclose(targets, run.t, rtol=0, atol=1e-9 * end)):
-                self.write_output(run.t)
+                self.outputs.write(run.t)
             self._record(trial, None, info, "", time.perf_counter() - t0, 0.0,
                          time.perf_counter() - t2)
             self.log.step(trial, info, None, run, t_start, end, False, transient=False)
+
+    def _flutter(self) -> dict | None:
+        """The contact force's own oscillation, from solver.csv (rank 0 reads it)."""
+        pb = self.problem
+        if not (pb.transient and pb.contact is not None and self.outputs.solver
+                and self.comm.rank == 0):
+            return None
+        return run_flutter(self.outputs.solver.path, self.cfg.time.adaptive, self.log)
 
     # ------------------------------------------------------------------ parts of a step
     def _solve(self):

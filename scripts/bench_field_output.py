@@ -33,7 +33,7 @@ def main() -> None:
         seconds = []
         for k in range(n):
             t0 = time.perf_counter()
-            sim.write_output(0.005 * (k + 1))
+            sim.outputs.write(0.005 * (k + 1))
             seconds.append(time.perf_counter() - t0)
         tenth = max(n // 10, 1)
         first, last = statistics.median(seconds[:tenth]), statistics.median(seconds[-tenth:])

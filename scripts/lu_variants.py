@@ -5,8 +5,9 @@ a checkpoint assembles, so its values are those of a real flow state.
 
     .venv/bin/python -P scripts/lu_variants.py RUN_FOLDER      (a run with a checkpoint;
                                                                  the folder is not changed)
-e.g. a FSI3 level-0 run stopped at t = 4.7 s. Prints, per round and variant, each block's
-factorisation (ms), back-substitution (ms, mean of 10) and relative residual of the solve.
+e.g. a FSI3 level-0 run stopped at t = 4.7 s (a finished run has no step left to assemble
+a Jacobian for). Prints, per round and variant, each block's factorisation (ms),
+back-substitution (ms, mean of 10) and relative residual of the solve.
 """
 
 import shutil

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from fsi_contact.io import run_folder
 from fsi_contact.studies import bench, runs
 from fsi_contact.studies import workprecision as wp
 from fsi_contact.studies.references import TUREK_HRON
@@ -28,6 +29,7 @@ def fake_run(root, name, end=6.0, growth=0.0, scale=1.0, status="finished", leve
     those of `values` (default: the case's published ones)."""
     folder = root / name
     folder.mkdir(parents=True)
+    run_folder.mark(folder, run_folder.RUN)
     t = np.arange(0.0, end + 1e-12, 1e-3)
     values = values or TUREK_HRON[case].values
     cols = {n: _signal(p, t, growth, scale) for n, p in values.items()}

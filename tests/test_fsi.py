@@ -399,7 +399,7 @@ def test_the_mesh_guard_sees_a_fold_away_from_the_cell_midpoint(tmp_path):
         p.w.x.array[:] = 0.0
         for k in range(2):
             p.w.x.array[to_w[2 * mid + k]] = s * (x[far, k] - x[mid, k])
-        jmin, where = sim.min_mesh_jacobian()
+        jmin, where = sim.guard.min_jacobian()
         if jmin < 0.0:
             found = (s, jmin, where, at_midpoint.eval(np.array([cell], np.int32)).min())
             break

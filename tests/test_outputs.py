@@ -209,8 +209,8 @@ def test_one_more_output_time_rewrites_only_the_newest_part_of_the_index(tmp_pat
         return Entry(0.01 * k, f"fields/t_{k:06d}.h5",
                      [Item("velocity", "Node", (5, 3), f"/Function/velocity/{k}")])
 
-    def stamps():
-        return {p.name: p.stat().st_mtime_ns for p in tmp_path.glob("fields*.x*")}
+    def stamps():                # an atomic rewrite is a new file: a new inode
+        return {p.name: p.stat().st_ino for p in tmp_path.glob("fields*.x*")}
 
     for k in range(2 * PART_SIZE + 1):
         before = stamps()
@@ -221,8 +221,8 @@ def test_one_more_output_time_rewrites_only_the_newest_part_of_the_index(tmp_pat
     back = XdmfIndex.read(tmp_path / "fields.xdmf")
     assert [e.t for e in back.entries] == [e.t for e in index.entries]
     assert back.entries[-1].items == index.entries[-1].items and back.mesh == index.mesh
-    for e in index.truncate(PART_SIZE - 1):
-        assert e.startswith("fields/t_")
+    dropped = index.truncate(PART_SIZE - 1)
+    assert dropped == [f"fields/t_{k:06d}.h5" for k in range(PART_SIZE - 1, 2 * PART_SIZE + 1)]
     index.write()                                          # after a truncation (resume)
     assert sorted(p.name for p in tmp_path.glob("fields_*.xmf")) == ["fields_00000.xmf"]
     assert len(XdmfIndex.read(tmp_path / "fields.xdmf").entries) == PART_SIZE - 1

@@ -406,9 +406,8 @@ def test_overwrite_never_deletes_what_a_run_did_not_write(cli_env, tmp_path):
     r = subprocess.run(cli("run", CASE, "-o", ".", "--overwrite", *short),
                        capture_output=True, text=True, env=cli_env, cwd=run)
     assert r.returncode == 2 and "the folder you are working in" in r.stderr, r.stderr
-    # the case being run inside the run folder it would replace
-    shutil.copy(CASE, run / "case.csv")            # a name a run writes, so not 'foreign'
-    r = subprocess.run(cli("run", run / "case.csv", "-o", run, "--overwrite", *short),
+    # the run's own case (its config.yaml) run again into the folder it would replace
+    r = subprocess.run(cli("run", run / "config.yaml", "-o", run, "--overwrite", *short),
                        capture_output=True, text=True, env=cli_env, cwd=tmp_path)
     assert r.returncode == 2 and "holds the case being run" in r.stderr, r.stderr
-    assert (run / "case.csv").is_file()
+    assert (run / "config.yaml").is_file()

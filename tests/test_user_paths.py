@@ -74,13 +74,17 @@ def test_unit_slips_in_material_values_are_warned_about(capsys, tmp_path):
     assert status == 0 and capsys.readouterr().err == ""         # a soft gel: no warning
 
 
+FOLDING = ["--set", "materials.leaflet_al.young_modulus=5", "--set", "time.end=1",
+           "--set", "numerics.mesh_motion.fallback=none", "--set", "solver.max_retries=2",
+           "--set", "output.fields=false"]
+
+
 def test_a_mesh_fold_stop_gives_advice_that_works(tmp_path, cli_env):
     """A fold is the case's own (resume keeps the case and folds again), so the stop says
-    what to change in a new run instead of 'go on with resume'."""
-    r = fsi_contact("run", CASE, "-o", tmp_path / "run", "--set",
-                    "materials.leaflet_al.young_modulus=5", "--set", "time.end=1",
-                    "--set", "numerics.mesh_motion.fallback=none", "--set",
-                    "solver.max_retries=2", "--set", "output.fields=false", env=cli_env)
+    what to change in a new run instead of 'go on with resume'; following the advice (its
+    first option, here a stiffer mesh) is a run that gets further (E = 5 Pa: 0.0349 s, then
+    0.0375 s with stiffening 2)."""
+    r = fsi_contact("run", CASE, "-o", tmp_path / "run", *FOLDING, env=cli_env)
     assert r.returncode == 4, r.stderr
     said = [line for line in r.stderr.splitlines() if line.startswith("fsi-contact:")]
     assert len(said) == 1 and "the fluid mesh is about to fold" in said[0]
@@ -90,6 +94,11 @@ def test_a_mesh_fold_stop_gives_advice_that_works(tmp_path, cli_env):
     assert "warning: materials.leaflet_al.young_modulus = 5 Pa" in r.stdout
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert tuple(summary) == SUMMARY_KEYS and summary["status"] == "stopped"
+    advised = said[0].split("run the case again with ")[1].split(" or ")[0].split()
+    r = fsi_contact("run", CASE, "-o", tmp_path / "advised", *FOLDING, *advised, env=cli_env)
+    assert r.returncode in (0, 4), r.stderr                 # taken, not refused
+    again = json.loads((tmp_path / "advised" / "summary.json").read_text())
+    assert again["t_s"] > summary["t_s"]
 
 
 def test_summary_has_one_schema_whatever_the_status(tmp_path):
@@ -129,7 +138,7 @@ def test_every_scene_gets_a_report_against_its_own_reference(scene_runs):
     cfd1 = texts["cfd1"]
     assert "Completed: t = " in cfd1 and "## Against the published values" in cfd1
     assert "CFD1; published: Turek & Hron (2006)" in cfd1
-    assert "| drag N/m | 14.3 | 14.29 | 0.00% |" in cfd1
+    assert "| drag N/m | 14.29 | 14.29 | 0.00% |" in cfd1         # 14.290 at level 0
     hertz = texts["hertz"]
     assert "## Against Hertz's solution" in hertz and "Johnson" in hertz
     half_width_error = float(hertz.split("| contact half-width a (m) |")[1].split("|")[2]

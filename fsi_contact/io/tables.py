@@ -20,11 +20,13 @@ from .failures import WriteFailures
 
 def read_table(path: Path) -> dict[str, np.ndarray]:
     """A CSV file as columns: numbers as floats (an empty cell as NaN), other columns as
-    strings; a file with a header only gives empty columns."""
+    strings; {} for a file with no rows (a header only: a run that stopped before any)."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
         header = next(reader, [])
         rows = [r for r in reader if len(r) == len(header)]
+    if not rows:
+        return {}
     out = {}
     for k, name in enumerate(header):
         values = [r[k] for r in rows]

@@ -12,13 +12,13 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
 from .. import api
+from ..io import atomic
 from ..io.run_folder import CALIBRATION, claim
 
 TARGETS = {  # paper, new method, t = 10 s, max row (seed/paper_table3.csv, paper_table4.csv)
@@ -43,7 +43,12 @@ GRID = {
 
 
 def _run(case: Path, overrides: list[str], folder: Path) -> api.Result:
-    """One run of the grid, in its own folder (replaced if the grid is run again)."""
+    """One run of the grid, in its own folder: read if an earlier calibration ran it to its
+    end (or to where it stopped by itself), else run (again)."""
+    if (folder / "summary.json").is_file():
+        done = api.open_run(folder)
+        if done.status in ("completed", "stopped"):
+            return done
     try:
         return api.run(case, folder, overrides=[*overrides, "output.fields=false"],
                        overwrite=True, quiet=True, comm=MPI.COMM_SELF)
@@ -66,33 +71,34 @@ def objective(result: api.Result) -> tuple[float, dict[str, float], float]:
 
 
 def calibrate(configs: Path, out: Path, say=print) -> list[dict]:
-    """The grid, each combination run with both methods in OUT/runs/; OUT/calibration.csv."""
+    """The grid, each combination run with both methods in OUT/runs/ (a calibration run
+    again goes on where it stopped: runs already done are read); OUT/calibration.csv,
+    rewritten whole after each combination."""
     claim(out, CALIBRATION)
     keys = list(GRID)
     rows = []
     columns = [k.split(".")[1] for k in keys] + ["objective", "onset_s",
                                                  *[n for _, n in TARGETS], "default_reaches_s",
                                                  "wall_s"]
-    with open(out / "calibration.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, columns)
-        writer.writeheader()
-        for k, combo in enumerate(itertools.product(*GRID.values())):
-            overrides = [f"{key}={v}" for key, v in zip(keys, combo, strict=True)]
-            row = {key.split(".")[1]: v for key, v in zip(keys, combo, strict=True)}
-            t0 = time.perf_counter()
-            new = _run(configs / "seed_new.yaml", overrides, out / "runs" / f"{k:03d}_new")
-            if new.status == "completed":
-                score, values, onset = objective(new)
-                row |= {"objective": score, "onset_s": onset, **values}
-            else:
-                row |= {"objective": math.inf, "onset_s": math.nan}
-                say(f"{overrides}: new method {new.status}: {new.summary['message']}")
-            default = _run(configs / "seed_default.yaml", overrides,
-                           out / "runs" / f"{k:03d}_default")
-            row |= {"default_reaches_s": default.t_s, "wall_s": time.perf_counter() - t0}
-            writer.writerow(row)
-            f.flush()
-            rows.append(row)
-            say(", ".join(f"{key} {v:.4g}" if isinstance(v, float) else f"{key} {v}"
-                          for key, v in row.items()))
+    for k, combo in enumerate(itertools.product(*GRID.values())):
+        overrides = [f"{key}={v}" for key, v in zip(keys, combo, strict=True)]
+        row = {key.split(".")[1]: v for key, v in zip(keys, combo, strict=True)}
+        new = _run(configs / "seed_new.yaml", overrides, out / "runs" / f"{k:03d}_new")
+        if new.status == "completed":
+            score, values, onset = objective(new)
+            row |= {"objective": score, "onset_s": onset, **values}
+        else:
+            row |= {"objective": math.inf, "onset_s": math.nan}
+            say(f"{overrides}: new method {new.status}: {new.summary['message']}")
+        default = _run(configs / "seed_default.yaml", overrides,
+                       out / "runs" / f"{k:03d}_default")
+        row |= {"default_reaches_s": default.t_s, "wall_s": new.summary["seconds_wall_total"]
+                + default.summary["seconds_wall_total"]}
+        rows.append(row)
+        with atomic.replacing(out / "calibration.csv") as tmp, open(tmp, "w", newline="") as f:
+            writer = csv.DictWriter(f, columns)
+            writer.writeheader()
+            writer.writerows(rows)
+        say(", ".join(f"{key} {v:.4g}" if isinstance(v, float) else f"{key} {v}"
+                      for key, v in row.items()))
     return rows

@@ -25,7 +25,7 @@ from ..io.run_folder import RUN, check_kind
 from ..io.tables import read_rows
 from ..io.xdmf_index import read_fields as read_xdmf_fields
 from ..scenes.hertz import reference as hertz_reference
-from .bench import LABELS, STATS, analyse, is_result, relative_error
+from .bench import LABELS, STATS, _pct, analyse, is_result, relative_error
 from .references import TUREK_HRON
 from .runs import CONFIGS
 
@@ -164,7 +164,7 @@ def _fmt(x, digits: int = 3) -> str:
         return x
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
-    return f"{x:.3g}"
+    return f"{x:.{digits}g}"
 
 
 def comparison_table(run: Run, table: str, paper: list[dict]) -> str:
@@ -340,13 +340,13 @@ def turek_hron_section(run: Run) -> list[str]:
         v = a.values.get(n)
         if not bm.periodic:
             ours = v if isinstance(v, float) else math.nan
-            lines.append(f"| {label} | {_fmt(ours)} | {pub.value:.5g} | "
+            lines.append(f"| {label} | {_fmt(ours, 5)} | {pub.value:.5g} | "
                          f"{_pct(relative_error(ours, pub.value))} |")
             continue
         for stat, published in zip(STATS, (pub.value, pub.amplitude, pub.frequency),
                                    strict=True):
             ours = getattr(v, stat) if v is not None and is_result(a, n) else math.nan
-            lines.append(f"| {label} {stat} | {_fmt(ours)} | {published:.5g} | "
+            lines.append(f"| {label} {stat} | {_fmt(ours, 5)} | {published:.5g} | "
                          f"{_pct(relative_error(ours, published))} |")
     if a.note:
         lines += ["", f"Not a result yet: {a.note}."]
@@ -369,9 +369,9 @@ def hertz_section(run: Run) -> list[str]:
               f"Mechanics, 1985, section 4.3) under the measured load P = {load:.5g} N/m (twice "
               f"the half model's contact force) at t = {q['t_s']:g} s:", "",
               "| quantity | ours | Hertz | error |", "|---|---|---|---|",
-              f"| contact half-width a (m) | {_fmt(a)} | {ref['half_width_m']:.5g} | "
+              f"| contact half-width a (m) | {_fmt(a, 5)} | {ref['half_width_m']:.5g} | "
               f"{_pct(abs(a - ref['half_width_m']) / ref['half_width_m'])} |",
-              f"| peak pressure p0 (Pa) | {_fmt(p0)} | {ref['peak_pressure_Pa']:.5g} | "
+              f"| peak pressure p0 (Pa) | {_fmt(p0, 5)} | {ref['peak_pressure_Pa']:.5g} | "
               f"{_pct(abs(p0 - ref['peak_pressure_Pa']) / ref['peak_pressure_Pa'])} |"]
     return lines + [""]
 
@@ -385,10 +385,6 @@ def reference_section(run: Run, others: list[Run], paper: dict) -> list[str]:
         return hertz_section(run)
     return ["## Reference values", "", f"The scene {run.scene} has no published or analytic "
             "reference in fsi-contact: its quantities are above.", ""]
-
-
-def _pct(x: float) -> str:
-    return "-" if not math.isfinite(x) else f"{x:.2%}"
 
 
 # ---------------------------------------------------------------------- figures

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.run_folder import RUN, kind_of, mark
 from ..io.tables import read_table
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -228,7 +229,14 @@ def _children_cpu() -> float:
 
 
 def _write_record(rec: Record, done: Path) -> None:
-    done.parent.mkdir(parents=True, exist_ok=True)
+    """The case's record, in its run folder; never into a folder the run refused (one that
+    no run made); a folder the run never made (it failed before) is made as a run's."""
+    folder = done.parent
+    if not folder.exists():
+        folder.mkdir(parents=True)
+        mark(folder, RUN)
+    elif kind_of(folder) != RUN:
+        return
     done.write_text(json.dumps({**rec.__dict__, "case": rec.case.__dict__,
                                 "folder": str(rec.folder)}, indent=1, default=float) + "\n")
 

@@ -328,9 +328,14 @@ def classify(status: str, message: str) -> str:
 
 
 def _command(case: Path, cell: Cell, folder: Path, launcher: tuple[str, ...]) -> list[str]:
+    """A cell that stopped with a checkpoint goes on from it; any other (not run yet, or a
+    finished run asked for again with --rerun) runs from the start."""
     run = folder / "run"
     checkpoints = run / "checkpoints"
-    if checkpoints.is_dir() and any(checkpoints.glob("step_*.h5")):
+    summary = run / "summary.json"
+    finished = summary.is_file() and json.loads(summary.read_text()).get("status") \
+        == "completed"
+    if not finished and checkpoints.is_dir() and any(checkpoints.glob("step_*.h5")):
         return [*launcher, sys.executable, "-m", "fsi_contact.cli", "resume", str(run)]
     cmd = [*launcher, sys.executable, "-m", "fsi_contact.cli", "run", str(case.resolve()),
            "-o", str(run), "--overwrite"]
