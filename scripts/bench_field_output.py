@@ -30,10 +30,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         cfg = config.load(case, ["output.interval=0.005"])
         sim = Simulation(cfg, Path(scratch) / "run", MPI.COMM_SELF, quiet=True)
+        write = getattr(sim, "write_output", None) or sim.outputs.write   # any version
         seconds = []
         for k in range(n):
             t0 = time.perf_counter()
-            sim.outputs.write(0.005 * (k + 1))
+            write(0.005 * (k + 1))
             seconds.append(time.perf_counter() - t0)
         tenth = max(n // 10, 1)
         first, last = statistics.median(seconds[:tenth]), statistics.median(seconds[-tenth:])

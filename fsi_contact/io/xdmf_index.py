@@ -27,6 +27,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
+from xml.sax.saxutils import escape, quoteattr
 
 from . import atomic
 
@@ -89,6 +90,7 @@ class XdmfIndex:
         self.path = Path(path)
         self.mesh: Mesh | None = None
         self.entries: list[Entry] = []
+        self._texts: list[str] = []      # each entry's XML, made once (part_xml)
         self._parts_listed = 0           # parts fields.xdmf includes
 
     @property
@@ -101,7 +103,7 @@ class XdmfIndex:
     def truncate(self, n: int) -> list[str]:
         """Keep the first n entries; returns the files of the dropped ones."""
         dropped = [e.file for e in self.entries[n:]]
-        del self.entries[n:]
+        del self.entries[n:], self._texts[n:]
         return dropped
 
     # ------------------------------------------------------------------ text
@@ -119,21 +121,16 @@ class XdmfIndex:
         return _document(fill)
 
     def part_xml(self, k: int) -> str:
-        """Part k: its output times, each a grid with every field."""
-        def fill(domain):
-            collection = ET.SubElement(domain, "Grid", {
-                "Name": "fields", "GridType": "Collection", "CollectionType": "Temporal"})
-            for entry in self.entries[k * PART_SIZE:(k + 1) * PART_SIZE]:
-                g = ET.SubElement(collection, "Grid", {"Name": "fields", "GridType": "Uniform"})
-                ET.SubElement(g, f"{{{XI}}}include", {"href": MESH_FILE,
-                                                      "xpointer": MESH_IN_PART})
-                ET.SubElement(g, "Time", {"Value": repr(float(entry.t))})
-                for item in entry.items:
-                    attribute = ET.SubElement(g, "Attribute", {
-                        "Name": item.name, "AttributeType": "Vector" if item.shape[1] == 3
-                        else "Scalar", "Center": item.center})
-                    _data_item(attribute, item.shape, f"{entry.file}:{item.dataset}")
-        return _document(fill)
+        """Part k: its output times, each a grid with every field. Each output time's text
+        is made once and kept: a part rewritten at every output time costs the joining of
+        its texts only (ElementTree building them all again, at every output time, grew
+        slower as the run's objects grew in number)."""
+        first, last = k * PART_SIZE, min((k + 1) * PART_SIZE, len(self.entries))
+        while len(self._texts) < last:
+            self._texts.append(_entry_text(self.entries[len(self._texts)]))
+        return (f'{HEADER}<Xdmf xmlns:xi="{XI}" Version="3.0">\n  <Domain>\n    <Grid '
+                'Name="fields" GridType="Collection" CollectionType="Temporal">\n'
+                + "".join(self._texts[first:last]) + "    </Grid>\n  </Domain>\n</Xdmf>\n")
 
     def top_xml(self, parts: int) -> str:
         def fill(domain):
@@ -196,6 +193,23 @@ class XdmfIndex:
                 entry.items.append(item)
         index.entries = sorted(by_file.values(), key=lambda e: e.t)
         return index
+
+
+def _entry_text(entry: Entry) -> str:
+    """One output time of a part: a grid on the mesh with each field as an attribute."""
+    lines = ['      <Grid Name="fields" GridType="Uniform">',
+             f"        <xi:include href={quoteattr(MESH_FILE)} xpointer="
+             f"{quoteattr(MESH_IN_PART)} />",
+             f"        <Time Value={quoteattr(repr(float(entry.t)))} />"]
+    for item in entry.items:
+        kind = "Vector" if item.shape[1] == 3 else "Scalar"
+        lines += [f"        <Attribute Name={quoteattr(item.name)} AttributeType=\"{kind}\" "
+                  f"Center={quoteattr(item.center)}>",
+                  f'          <DataItem Dimensions="{item.shape[0]} {item.shape[1]}" '
+                  f'NumberType="Float" Precision="8" Format="HDF">'
+                  f"{escape(entry.file + ':' + item.dataset)}</DataItem>",
+                  "        </Attribute>"]
+    return "\n".join([*lines, "      </Grid>"]) + "\n"
 
 
 def _mesh(domain) -> Mesh:
