@@ -149,11 +149,16 @@ class StepperSettings:
     dt_max: float = math.inf
     max_retries: int = 6          # fixed steps: halvings after a failed solve
     max_failures: int = 12        # adaptive: consecutive failed attempts before giving up
+    scheme: str = "bdf"           # bdf | generalized_alpha
+    rho_inf: float = 0.5          # generalized-alpha: the amplification at dt -> infinity
 
 
 @dataclass
 class Trial:
-    """One attempt at a step: everything the nonlinear solve needs."""
+    """One attempt at a step: everything the nonlinear solve needs. The residual is taken
+    with the derivative alpha[0] y + past, at the state weight y + (1 - weight) previous
+    and the loads of t_eval, for the new state y (BDF: weight 1, t_eval t;
+    generalized-alpha: alpha_f, y_n and t_n + alpha_f h)."""
 
     t: float                      # the new time
     h: float
@@ -161,6 +166,9 @@ class Trial:
     alpha: np.ndarray             # BDF coefficients, alpha[0] for the unknown
     past: np.ndarray              # sum_{j >= 1} alpha_j y_{n+1-j}
     guess: np.ndarray             # the predictor
+    weight: float = 1.0           # of the new state in the state the residual is taken at
+    previous: np.ndarray | None = None   # the state before the step (weight < 1)
+    t_eval: float | None = None   # the time of the loads in the residual (None: t)
 
 
 @dataclass
@@ -462,6 +470,176 @@ class Stepper:
 
 
 # ----------------------------------------------------------------------------------------
+# generalized-alpha
+
+
+def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float]:
+    """(alpha_m, alpha_f, gamma) of the generalized-alpha method for first-order systems
+    (Jansen, Whiting and Hulbert 2000): second order, unconditionally stable for linear
+    problems, and rho_inf the amplification at dt -> infinity (1: no numerical damping, the
+    midpoint rule; 0: the highest frequencies gone in one step)."""
+    if not 0.0 <= rho_inf <= 1.0:
+        raise ValueError(f"rho_inf must be within [0, 1], got {rho_inf}")
+    alpha_m = 0.5 * (3.0 - rho_inf) / (1.0 + rho_inf)
+    alpha_f = 1.0 / (1.0 + rho_inf)
+    return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f
+
+
+class GeneralizedAlpha(Stepper):
+    """The generalized-alpha method for M y' = f(t, y), on the Stepper's interface: the
+    residual is taken at y_{n+alpha_f} = y_n + alpha_f (y_{n+1} - y_n) and t_{n+alpha_f},
+    with the derivative y'_{n+alpha_m} = y'_n + alpha_m (y'_{n+1} - y'_n), where
+    y_{n+1} = y_n + h ((1 - gamma) y'_n + gamma y'_{n+1}). In the unknown y_{n+1} alone the
+    derivative is alpha_m / (gamma h) y_{n+1} + past, the BDF form the problem takes.
+
+    y'_n is a second state carried from step to step. The first step (and the first after
+    a restart) is a BDF1 step, tiny at t = 0, that gives a consistent y'_0 (a start from
+    rest with loads switched on accelerates: y'_0 = 0 would ring undamped with rho_inf = 1).
+    Entries with no time derivative (the pressure: `algebraic`) get no rate.
+
+    Adaptive steps: the local error of the step is C h^3 y''', C the per-step error
+    constant of the method's principal root (1/12 + (gamma - 1/2)^2), with y''' from the
+    divided difference of the newest four states, as in BDF's estimate; with fewer states,
+    the first-step test of Stepper (the change must stay within the tolerance)."""
+
+    def __init__(self, settings: StepperSettings, t0: float, y0: np.ndarray,
+                 targets: Sequence[float], norm: Norm, algebraic: np.ndarray | None = None):
+        super().__init__(settings, t0, y0, targets, norm, algebraic)
+        self.alpha_m, self.alpha_f, self.gamma = generalized_alpha_parameters(settings.rho_inf)
+        # the per-step error of the principal root on y' = lambda y: C z^3, z = lambda h,
+        # C = 1/12 + (gamma - 1/2)^2 (1/12: the midpoint rule at rho_inf = 1; 1/3 at 0)
+        self.error_constant = 1.0 / 12.0 + (self.gamma - 0.5) ** 2
+        self.order = 2
+        self.rate = np.zeros_like(np.asarray(y0, dtype=float))   # y'_n
+        self.rate_before: np.ndarray | None = None                # y'_{n-1}
+        self.h_before: float | None = None
+        self.projecting = True
+
+    def trial(self) -> Trial:
+        h = self._landed(self.h)
+        if self.projecting and not self.remapping:
+            h = min(h, PROJECTION_STEP * max(1.0, self.targets[-1] if self.targets.size
+                                             else 1.0))
+        t_new = self.t + h
+        ahead = self.targets[self.targets > self.t]
+        if ahead.size and abs(t_new - ahead[0]) < 1e-9 * max(1.0, abs(ahead[0])):
+            t_new = float(ahead[0])
+        h = t_new - self.t
+        y_n = self.history.states[0]
+        if self.projecting:                       # BDF1 from the state alone
+            return Trial(t_new, h, 1, np.array([1.0 / h, -1.0 / h]), -y_n / h, y_n.copy())
+        a = self.alpha_m / (self.gamma * h)
+        past = (1.0 - self.alpha_m / self.gamma) * self.rate - a * y_n
+        guess = y_n + h * self.rate
+        if self.rate_before is not None:          # + h^2/2 y'' (the rates' difference)
+            guess = guess + 0.5 * h * h / self.h_before * (self.rate - self.rate_before)
+        return Trial(t_new, h, 2, np.array([a]), past, guess, self.alpha_f, y_n,
+                     self.t + self.alpha_f * h)
+
+    def _new_rate(self, trial: Trial, y: np.ndarray) -> np.ndarray:
+        y_n = self.history.states[0]
+        if trial.order == 1:
+            rate = (y - y_n) / trial.h
+        else:
+            rate = (y - y_n) / (self.gamma * trial.h) \
+                - (1 - self.gamma) / self.gamma * self.rate
+        if self.algebraic is not None:
+            rate[self.algebraic] = 0.0
+        return rate
+
+    def judge(self, trial: Trial, y: np.ndarray) -> Verdict:
+        hist = self.history
+        y = np.asarray(y, dtype=float)
+        if self.projecting:
+            self.projecting = self.remapping = False
+            self.failures = 0
+            self.rate, self.rate_before, self.h_before = self._new_rate(trial, y), None, None
+            start = np.array(y, copy=True)
+            if self.algebraic is not None:
+                start[self.algebraic] = 0.0       # the start's impulse: no guess from it
+            self.history = History(trial.t, start)
+            return Verdict(True, math.nan, "", orders={})
+        y_ref = hist.states[0]
+        first = len(hist) < 3
+        if first:       # too few states for y''': the change must stay within tolerance
+            err, name = self.norm(y - y_ref, y, y_ref, True)
+        else:
+            times = [trial.t, *hist.times[:3]]
+            dd = divided_differences(times, [y, *hist.states[:3]], 3)[3]
+            err, name = self.norm(6.0 * self.error_constant * trial.h**3 * dd, y, y_ref,
+                                  False)
+        errors = {2: err}
+        if self.s.adaptive and err > 1.0:
+            self._reject_error(trial, err, errors)
+            return Verdict(False, err, name, reason="error", orders=errors)
+        rate = self._new_rate(trial, y)
+        self.rate_before, self.h_before, self.rate = self.rate, trial.h, rate
+        self._accept(trial, y)
+        if self.s.adaptive:
+            self._propose(trial, err, errors, first)
+        else:
+            self._count_attempt()
+            self.h = min(self.s.dt, 2.0 * trial.h) if self.failures == 0 else trial.h
+            self.failures = 0
+        return Verdict(True, err, name, orders=errors)
+
+    def _propose(self, trial: Trial, err: float, errors: dict[int, float], first: bool) -> None:
+        if first:
+            ratio = SAFETY / max(err, 1e-10)      # the change grows like h
+        elif self.previous_error is not None:
+            ratio = self._pi_ratio(err, self.previous_error, 2)
+        else:
+            ratio = self._i_ratio(err, 2)
+        ratio = max(min(ratio, MAX_RATIO[2], 1.0 if self.no_growth else math.inf), 0.5)
+        self.previous_error = err
+        self.no_growth = False
+        self.failures = 0
+        self.h = min(trial.h * ratio, self.s.dt_max)
+
+    def _reject_error(self, trial: Trial, err: float, errors: dict[int, float]) -> None:
+        self.failures += 1
+        floor = 0.1 if self.failures >= 2 else MIN_RATIO
+        ratio = min(0.9, max(floor, self._i_ratio(err, 2)))
+        self._cut(trial.h * ratio, 2, f"error estimate {err:.3g} > 1")
+
+    def solve_failed(self, trial: Trial, why: str) -> None:
+        super().solve_failed(trial, why)
+        self.order = 2
+
+    def restart(self, h: float) -> None:
+        super().restart(h)
+        self.order = 2
+        self.rate_before = self.h_before = None
+
+    def state(self) -> dict:
+        """Stepper.state() with the rates y'_n, y'_{n-1} after the history's states."""
+        out = super().state()
+        rates = [self.rate] + ([self.rate_before] if self.rate_before is not None else [])
+        out["states"] = np.array([*self.history.states, *rates], dtype=float)
+        out["n_rates"] = len(rates)
+        out["h_before"] = math.nan if self.h_before is None else float(self.h_before)
+        return out
+
+    def set_state(self, state: dict) -> None:
+        n_rates = int(state["n_rates"])
+        states = list(state["states"])
+        rates = states[len(states) - n_rates:]
+        super().set_state({**state, "states": states[:len(states) - n_rates]})
+        self.rate = np.array(rates[0], dtype=float, copy=True)
+        self.rate_before = np.array(rates[1], dtype=float, copy=True) if n_rates > 1 else None
+        h_before = float(state["h_before"])
+        self.h_before = None if math.isnan(h_before) else h_before
+
+
+def make_stepper(settings: StepperSettings, t0: float, y0: np.ndarray,
+                 targets: Sequence[float], norm: Norm,
+                 algebraic: np.ndarray | None = None) -> Stepper:
+    """The time stepper the settings ask for: BDF (Stepper) or GeneralizedAlpha."""
+    kind = GeneralizedAlpha if settings.scheme == "generalized_alpha" else Stepper
+    return kind(settings, t0, y0, targets, norm, algebraic)
+
+
+# ----------------------------------------------------------------------------------------
 # output times and a test oracle
 
 
@@ -499,7 +677,7 @@ def solve_ode(f: Callable[[float, np.ndarray], np.ndarray],
     oracle of the controller. With `exact` (fixed steps), the start-up values are exact so
     that a test sees the order itself."""
     y0 = np.atleast_1d(np.asarray(y0, dtype=float))
-    st = Stepper(settings, 0.0, y0, [*targets, t_end], norm)
+    st = make_stepper(settings, 0.0, y0, [*targets, t_end], norm)
     ts, ys, ks, rejected = [0.0], [y0], [0], 0
     while not st.done(t_end):
         tr = st.trial()
@@ -507,9 +685,12 @@ def solve_ode(f: Callable[[float, np.ndarray], np.ndarray],
             y = np.atleast_1d(exact(tr.t))
         else:
             y = tr.guess.copy()
+            t_eval, w = tr.t if tr.t_eval is None else tr.t_eval, tr.weight
+            before = tr.previous if tr.previous is not None else 0.0
             for _ in range(50):
-                r = tr.alpha[0] * y + tr.past - f(tr.t, y)
-                J = tr.alpha[0] * np.eye(y.size) - np.atleast_2d(jac(tr.t, y))
+                at = w * y + (1 - w) * before
+                r = tr.alpha[0] * y + tr.past - f(t_eval, at)
+                J = tr.alpha[0] * np.eye(y.size) - w * np.atleast_2d(jac(t_eval, at))
                 dy = np.linalg.solve(J, r)
                 y -= dy
                 if np.max(np.abs(dy)) <= 1e-14 * (1 + np.max(np.abs(y))):
