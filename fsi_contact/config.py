@@ -75,8 +75,14 @@ class Tolerances:
 class Time:
     end: float = spec(10.0, unit="s", gt=0.0, doc="end time T")
     dt: float = spec(0.01, unit="s", gt=0.0, doc="time step (the first step if adaptive)")
-    scheme: Literal["bdf1", "bdf2", "bdf3", "bdf4", "steady"] = spec(
-        "bdf2", doc="fixed steps: the BDF order; steady: no time derivatives")
+    scheme: Literal["bdf1", "bdf2", "bdf3", "bdf4", "generalized_alpha", "steady"] = spec(
+        "bdf2", doc="bdf1..bdf4: BDF of that order (adaptive: up to time.max_order); "
+        "generalized_alpha: second order, with time.rho_inf's numerical damping only "
+        "(docs/time-stepping.md); steady: no time derivatives")
+    rho_inf: float = spec(0.5, ge=0.0, le=1.0, doc=(
+        "generalized_alpha: what a step leaves of the highest frequencies (1: nothing "
+        "damped, the midpoint rule; 0: they go in one step); at 20 steps a period 0.5 "
+        "loses 0.17 % of a vibration a period, BDF2 5 %"))
     adaptive: bool = spec(False, doc="error-controlled step size and order (1..max_order)")
     rtol: float = spec(1.0e-3, gt=0.0, lt=1.0, doc="relative tolerance of the local error")
     atol: Tolerances = field(default_factory=Tolerances)
@@ -97,14 +103,17 @@ class Time:
                               f"{self.end:g} s")
         if self.adaptive and self.scheme == "steady":
             raise ConfigError(f"{path}.adaptive: a steady sweep has no time error to control; "
-                              f"set {path}.scheme to a BDF (bdf1..bdf4) or adaptive: false")
+                              f"set {path}.scheme to a BDF (bdf1..bdf4) or generalized_alpha, "
+                              "or adaptive: false")
         if self.dt_min is not None and self.dt_max is not None and self.dt_min > self.dt_max:
             raise ConfigError(f"{path}.dt_min: {self.dt_min:g} s is larger than {path}.dt_max"
                               f" = {self.dt_max:g} s")
 
     @property
     def order(self) -> int:
-        """The fixed order (bdfk), or the highest order when adaptive."""
+        """The fixed order (bdfk; generalized-alpha: 2), or the highest when adaptive."""
+        if self.scheme == "generalized_alpha":
+            return 2
         return self.max_order if self.adaptive else int(self.scheme[3])
 
 

@@ -164,15 +164,20 @@ class VibrationWatch:
             self.log(f"adaptive steps capped at {dt_max:.3g} s to resolve that mode "
                      "(time.resolve_vibrations)")
         elif not tc.adaptive and tc.dt > self.step:
+            what = ("generalized-alpha shifts the structure's vibrations in phase" + (
+                "" if tc.rho_inf == 1 else f" and damps them (rho_inf {tc.rho_inf:g})")
+                if tc.scheme == "generalized_alpha" else
+                "BDF damps the structure's vibrations numerically, so ringing, impacts "
+                "and flutter are lost and the answer is that of a damped model")
             self.log(f"note: time.dt = {tc.dt:g} s is longer than {self.step:.3g} s "
-                     f"(1/{STEPS_PER_PERIOD} of that mode's period): BDF damps the "
-                     "structure's vibrations numerically, so ringing, impacts and flutter "
-                     "are lost and the answer is that of a damped model "
+                     f"(1/{STEPS_PER_PERIOD} of that mode's period): {what} "
                      "(docs/time-stepping.md)")
         return StepperSettings(
             adaptive=tc.adaptive, order=tc.order, dt=tc.dt,
             dt_min=tc.dt_min if tc.dt_min is not None else 1e-9 * tc.end,
-            dt_max=dt_max, max_retries=cfg.solver.max_retries)
+            dt_max=dt_max, max_retries=cfg.solver.max_retries,
+            scheme="generalized_alpha" if tc.scheme == "generalized_alpha" else "bdf",
+            rho_inf=tc.rho_inf)
 
     def check(self, t: float, h: float, adaptive: bool) -> None:
         if h > self.step and not self.warned and adaptive:

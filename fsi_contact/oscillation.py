@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .io.tables import read_table
+from .timestepping import generalized_alpha_root
 
 HF_WINDOW_S = 0.05        # the contact force's "smooth part": a running mean over 50 ms,
                           # so "high frequency" is above ~20 Hz (the flutter is 100-120 Hz)
@@ -75,14 +76,19 @@ def contact_history(t: np.ndarray, force: np.ndarray) -> dict[str, float]:
     return out
 
 
-def step_resolution(steps_per_period: float, order: int) -> tuple[float, float]:
-    """BDF1/BDF2 on v' = i w v at w h = 2 pi / steps_per_period: the numerical frequency
-    over the exact one, and the amplitude left after one period (the principal root)."""
+def step_resolution(steps_per_period: float, order: int,
+                    rho_inf: float | None = None) -> tuple[float, float]:
+    """BDF1/BDF2 (or generalized-alpha with rho_inf) on v' = i w v at w h = 2 pi /
+    steps_per_period: the numerical frequency over the exact one, and the amplitude left
+    after one period (the principal root)."""
     theta = 2 * math.pi / steps_per_period
     z = 1j * theta
-    coefficients = [1 - z, -1] if order == 1 else [3 - 2 * z, -4, 1]
-    roots = np.roots(coefficients)
-    root = roots[np.argmin(np.abs(roots - np.exp(z)))]
+    if rho_inf is not None:
+        root = generalized_alpha_root(rho_inf, z)
+    else:
+        coefficients = [1 - z, -1] if order == 1 else [3 - 2 * z, -4, 1]
+        roots = np.roots(coefficients)
+        root = roots[np.argmin(np.abs(roots - np.exp(z)))]
     return float(np.angle(root) / theta), float(abs(root) ** steps_per_period)
 
 
@@ -92,12 +98,12 @@ OSCILLATING = 0.01           # an oscillation worth a note: amplitude over the m
 
 
 def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np.ndarray,
-                    adaptive: bool) -> dict | None:
+                    adaptive: bool, rho_inf: float | None = None) -> dict | None:
     """The run's own contact-force oscillation (its last 2 s of contact), if it has one
     (amplitude over OSCILLATING of the mean force), with the steps a period the run gave
     it (median step and order over that window, per accepted step in t, dt, orders) and
-    what BDF does there. `note` says it when the step does not resolve it
-    (RESOLVED_FREQUENCY)."""
+    what the time scheme (BDF of that order, or generalized-alpha with rho_inf) does there.
+    `note` says it when the step does not resolve it (RESOLVED_FREQUENCY)."""
     recent = t >= t[-1] - 2 * OSCILLATION_S  # sampled at its own steps (adaptive: coarse
     found = contact_history(t[recent], force[recent])      # early steps would alias it)
     f, amplitude = found["f_dom_Hz"], found["amplitude"]
@@ -107,9 +113,12 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np
     h = float(np.median(dt[window]))
     order = int(round(float(np.median(orders[window]))))
     steps = 1.0 / (f * h)
-    ratio, left = step_resolution(steps, order) if steps >= 2 else (math.nan, math.nan)
+    ratio, left = step_resolution(steps, order, rho_inf) if steps >= 2 \
+        else (math.nan, math.nan)
+    scheme = f"BDF{order}" if rho_inf is None else f"generalized-alpha (rho_inf {rho_inf:g})"
     out = {"frequency_Hz": f, "amplitude": amplitude, "steps_per_period": steps, "order": order,
-           "bdf_frequency_ratio": ratio, "bdf_amplitude_per_period": left, "note": ""}
+           "scheme": scheme, "frequency_ratio": ratio, "amplitude_per_period": left,
+           "note": ""}
     if steps < 2:
         out["note"] = (
             f"note: the contact force oscillates at about {f:.4g} Hz with {steps:.2g} steps a "
@@ -120,14 +129,15 @@ def resolution_note(t: np.ndarray, force: np.ndarray, dt: np.ndarray, orders: np
         out["note"] = (
             f"note: the contact force oscillates at {f:.4g} Hz ({100 * amplitude:.3g} % of "
             f"its mean, last {OSCILLATION_S:g} s of contact) with {steps:.3g} steps a period "
-            f"(median step {h:.3g} s): BDF{order} there gives a linear oscillation "
+            f"(median step {h:.3g} s): {scheme} there gives a linear oscillation "
             f"{100 * (1 - ratio):.2g} % too low a frequency and damps it to "
             f"{100 * left:.3g} % a period, so this flutter is not resolved in time; run it "
             f"again with {ask} and compare")
     return out
 
 
-def run_flutter(solver_csv: Path, adaptive: bool, log) -> dict | None:
+def run_flutter(solver_csv: Path, adaptive: bool, log,
+                rho_inf: float | None = None) -> dict | None:
     """At the end of a transient run with contact (rank 0): the contact force's own
     oscillation from solver.csv (every accepted step, also before a restart), and a note
     in the log when the steps do not resolve it in time (resolution_note). A file that
@@ -138,7 +148,7 @@ def run_flutter(solver_csv: Path, adaptive: bool, log) -> dict | None:
             return None
         ok = (rows["accepted"] == 1) & np.isfinite(rows["contact_force_N_per_m"])
         found = resolution_note(rows["t_s"][ok], rows["contact_force_N_per_m"][ok],
-                                rows["dt_s"][ok], rows["order"][ok], adaptive)
+                                rows["dt_s"][ok], rows["order"][ok], adaptive, rho_inf)
     except (OSError, ValueError, TypeError, KeyError) as e:
         log(f"warning: the contact-flutter check could not read {solver_csv.name}: {e}")
         return None

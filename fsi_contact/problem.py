@@ -74,6 +74,11 @@ class Problem:
         self.past = fem.Function(self.W, name="bdf_past")    # sum_{j>=1} alpha_j y_{n+1-j}
         self.alpha0 = fem.Constant(msh, PETSc.ScalarType(0.0))
         self.dt = fem.Constant(msh, PETSc.ScalarType(cfg.time.dt))
+        # generalized-alpha: the residual is taken at weight w + (1 - weight) previous
+        self.previous = self.weight = None
+        if cfg.time.scheme == "generalized_alpha":
+            self.previous = fem.Function(self.W, name="previous_state")
+            self.weight = fem.Constant(msh, PETSc.ScalarType(1.0))
 
         self._measures()
         self._build_forms()
@@ -117,8 +122,18 @@ class Problem:
             return None
         return ufl.split(state if state is not None else self.w)[self.index[name]]
 
+    def state_field(self, name):
+        """A field of the state the residual is taken at: the new state (BDF), or between
+        the state before the step and the new one (generalized-alpha: alpha_f of the way).
+        The pressure, the mesh motion and the contact are taken at the new time always."""
+        new = self.field(name)
+        if self.weight is None or new is None or name == "p":
+            return new
+        return self.weight * new + (1 - self.weight) * self.field(name, self.previous)
+
     def ddt(self, name):
-        """BDF time derivative of a field at the new time (None in a steady solve)."""
+        """BDF time derivative of a field at the new time (None in a steady solve);
+        generalized-alpha: the derivative at t_{n+alpha_m}, in the same form."""
         if not self.transient or name not in self.index:
             return None
         return self.alpha0 * self.field(name) + self.field(name, self.past)
@@ -131,8 +146,8 @@ class Problem:
         # momentum is tested with v's test function, or with d's where there is no v
         self.momentum_field = "v" if "v" in self.index else "d"
         psi = self.momentum_test = tests[self.index[self.momentum_field]]
-        v = self.field("v")
-        d = self.field("d")          # None without structure or mesh motion: F = I
+        v = self.state_field("v")
+        d = self.state_field("d")    # None without structure or mesh motion: F = I
         dvdt, dddt = self.ddt("v"), self.ddt("d")
         sc = scene.scales(cfg)
         s_mom = 1.0 / (sc.stress * sc.length)
@@ -219,7 +234,7 @@ class Problem:
         cfg, scene = self.cfg, self.scene
         mat = scene.fluid(cfg)
         rho, mu = mat.density, mat.viscosity
-        v, p, psi = self.field("v"), self.field("p"), self.momentum_test
+        v, p, psi = self.state_field("v"), self.field("p"), self.momentum_test
         q = ufl.TestFunctions(self.W)[self.index["p"]]
         dxf = self.cells("fluid")
         mom = fluid.momentum(v, p, d, w_mesh, self.ddt("v"), psi, rho, mu, dxf)
@@ -251,10 +266,12 @@ class Problem:
         block triangular (flow and structure first, the mesh after)."""
         D, self._d_dofs = self.collapsed["d"]
         d_frozen = self.d_frozen = fem.Function(D, name="frozen_mesh")
-        mom, _, cont = self._flow(d_frozen, self.alpha0 * d_frozen + self.field("d", self.past))
+        at = d_frozen if self.weight is None else \
+            self.weight * d_frozen + (1 - self.weight) * self.field("d", self.previous)
+        mom, _, cont = self._flow(at, self.alpha0 * d_frozen + self.field("d", self.past))
         F = s_mom * mom + s_cont * cont
         for P, load in self.pressures:
-            F += s_mom * self._pressure_load(P, load, d_frozen)
+            F += s_mom * self._pressure_load(P, load, at)
         return F
 
     def fluid_inlet(self, load) -> bool:
@@ -412,25 +429,43 @@ class Problem:
     def mesh_jacobian_is_constant(self) -> bool:
         return self.mesh_motion_kind == "harmonic"
 
-    def set_time(self, t: float):
-        """Loads and boundary values at time t."""
+    def set_time(self, t: float, load_time: float | None = None):
+        """Boundary values at time t, loads at load_time (default t; generalized-alpha:
+        t_{n+alpha_f}, where its residual is taken)."""
         self.t = t
+        at = t if load_time is None else load_time
         for P, load in self.pressures:
-            P.value = load.pressure(t)
+            P.value = load.pressure(at)
         for g, history in self.accelerations:
-            g.value[:] = history(t)
+            g.value[:] = history(at)
         for set_values, profile in self._profiles:
             set_values(lambda x, f=profile: f(x, t))
         for value, history in self._component_values:
             value.value = history(t)
 
-    def set_step(self, alpha0: float, past: np.ndarray, dt: float, guess: np.ndarray):
-        """The BDF step to the current time: alpha_0, the known part of the derivative, the
-        step size (SUPG) and the initial Newton guess (the predictor)."""
+    def set_step(self, alpha0: float, past: np.ndarray, dt: float, guess: np.ndarray,
+                 weight: float = 1.0, previous: np.ndarray | None = None):
+        """The step to the current time: alpha_0, the known part of the derivative, the
+        step size (SUPG), the initial Newton guess (the predictor), and for
+        generalized-alpha the state before the step and its weight."""
         self.alpha0.value = alpha0
         self.past.x.array[:] = past
         self.dt.value = dt
         self.w.x.array[:] = guess
+        if self.weight is not None:
+            self.weight.value = weight
+            if previous is not None:
+                self.previous.x.array[:] = previous
+
+    def at_new_time(self, state: np.ndarray) -> None:
+        """After an accepted step, `state` (the stepper's at the new time): everything
+        evaluated from here on (energy, reactions, outputs) is of it, at the new time
+        (generalized-alpha's residual state and load time are between the old and the
+        new, its pressure the one at the residual's time)."""
+        if self.weight is not None:
+            self.w.x.array[:] = state
+            self.weight.value = 1.0
+            self.set_time(self.t)
 
     @property
     def alpha0_value(self) -> float:

@@ -36,7 +36,7 @@ from .runcontrol import (
     WriteStopped,
 )
 from .solver import NewtonSolver, SolverDiverged
-from .timestepping import StepFailure, Stepper, StepperSettings, output_times
+from .timestepping import StepFailure, Stepper, StepperSettings, make_stepper, output_times
 
 
 class Simulation:
@@ -149,8 +149,9 @@ class Simulation:
             self.solver.correction_norm = self.error_norm.correction
         self.vibrations = VibrationWatch(pb, self.log)
         algebraic = np.asarray(pb.collapsed["p"][1]) if "p" in pb.index else None
-        stepper = self.stepper = Stepper(self.vibrations.settings(cfg), 0.0, pb.w.x.array,
-                                         targets, self.error_norm, algebraic)
+        stepper = self.stepper = make_stepper(self.vibrations.settings(cfg), 0.0,
+                                              pb.w.x.array, targets, self.error_norm,
+                                              algebraic)
         if not self.control.resume(stepper):
             self.outputs.write(0.0)
         if self.energy.previous is None:     # a fresh run (a resumed one has it back)
@@ -159,8 +160,9 @@ class Simulation:
         while not stepper.done(end):
             self.control.safe_point(stepper)              # stop or checkpoint: all ranks
             trial = stepper.trial()
-            pb.set_time(trial.t)
-            pb.set_step(trial.alpha[0], trial.past, trial.h, trial.guess)
+            pb.set_time(trial.t, trial.t_eval)
+            pb.set_step(trial.alpha[0], trial.past, trial.h, trial.guess, trial.weight,
+                        trial.previous)
             t0 = time.perf_counter()
             try:
                 info = self._solve()
@@ -196,6 +198,7 @@ class Simulation:
                              seconds_error)
                 continue
             run.t, self._last_failure = trial.t, None
+            pb.at_new_time(stepper.at_new_time(pb.w.x.array))   # what follows: of t_{n+1}
             self.energy_row = self.energy.after_step(trial.h)
             if self.energy_row and (note := self.inflow_watch.update(
                     trial.t, trial.h, self.energy_row["pressure_work_W_per_m"],
@@ -267,11 +270,11 @@ class Simulation:
 
     def _flutter(self) -> dict | None:
         """The contact force's own oscillation, from solver.csv (rank 0 reads it)."""
-        pb = self.problem
-        if not (pb.transient and pb.contact is not None and self.outputs.solver
-                and self.comm.rank == 0):
-            return None
-        return run_flutter(self.outputs.solver.path, self.cfg.time.adaptive, self.log)
+        tc, pb = self.cfg.time, self.problem
+        if pb.transient and pb.contact is not None and self.outputs.solver and self.comm.rank == 0:
+            return run_flutter(self.outputs.solver.path, tc.adaptive, self.log,
+                               tc.rho_inf if tc.scheme == "generalized_alpha" else None)
+        return None
 
     # ------------------------------------------------------------------ parts of a step
     def _solve(self):
@@ -279,8 +282,7 @@ class Simulation:
                                      self.stepper.failures if self.stepper else 0)
 
     def _fall_back(self, h: float, e: MeshFolds) -> None:
-        """Winslow's mesh motion from here (mesh_guard.MeshGuard.switch), retrying the step
-        that folded as a BDF1 step from the current state alone (the history restarts)."""
+        """Winslow's mesh motion from here (MeshGuard.switch), the folded step again."""
         self.guard.switch(self.run_state.t, e)
         self.cfg = config.with_value(self.cfg, "numerics.mesh_motion.kind", "winslow")
         self.control.set_config(self.cfg)            # a resumed run goes on with it

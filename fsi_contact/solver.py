@@ -468,7 +468,10 @@ class NewtonSolver:
         tau = p.contact.tau.x.array.copy() if p.contact and p.contact.tau_is_field else None
         point = {"t": float(getattr(p, "t", 0.0)), "alpha0": p.alpha0_value,
                  "dt": float(p.dt.value), "x": p.w.x.array.copy(),
-                 "past": p.past.x.array.copy(), "tau": tau}
+                 "past": p.past.x.array.copy(), "tau": tau,
+                 # generalized-alpha: where the residual was taken (the load time follows)
+                 "weight": float(p.weight.value) if p.weight is not None else 1.0,
+                 "previous": p.previous.x.array.copy() if p.previous is not None else None}
         self._built_at["kept"] = point
         if self._built_at["first"] is None:
             self._built_at["first"] = point
@@ -489,9 +492,16 @@ class NewtonSolver:
             if point is None:
                 continue
             p = self.problem
-            p.set_time(point["t"])
             p.alpha0.value, p.dt.value = point["alpha0"], point["dt"]
             p.past.x.array[:] = point["past"]
+            weight = point.get("weight", 1.0)
+            if p.weight is not None:
+                p.weight.value = weight
+                p.previous.x.array[:] = point["previous"]
+            # the loads where the residual was taken (generalized-alpha: t_{n+alpha_f})
+            h = point["dt"]
+            p.set_time(point["t"], point["t"] - (1 - weight) * h if p.weight is not None
+                       else None)
             if point["tau"] is not None:
                 p.contact.tau.x.array[:] = point["tau"]
             p.w.x.array[:] = point["x"]

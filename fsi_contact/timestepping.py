@@ -414,6 +414,10 @@ class Stepper:
         self.previous_error = None
         self.no_growth = True
 
+    def at_new_time(self, y: np.ndarray) -> np.ndarray:
+        """The accepted state as a state at the new time (BDF: it is one)."""
+        return y
+
     def restart(self, h: float) -> None:
         """The equations changed under the state (the mesh motion's fallback): one BDF1 step
         h from the newest state alone, accepted without an error test (its change is the new
@@ -485,6 +489,18 @@ def generalized_alpha_parameters(rho_inf: float) -> tuple[float, float, float]:
     return alpha_m, alpha_f, 0.5 + alpha_m - alpha_f
 
 
+def generalized_alpha_root(rho_inf: float, z: complex) -> complex:
+    """The principal root of one generalized-alpha step of y' = lambda y, z = lambda h:
+    what a mode is multiplied by per step."""
+    alpha_m, alpha_f, gamma = generalized_alpha_parameters(rho_inf)
+    # (y, h y') -> (y, h y'): alpha_m r1 - z alpha_f y1 = z (1 - alpha_f) y0 - (1 -
+    # alpha_m) r0 and y1 - gamma r1 = y0 + (1 - gamma) r0
+    lhs = np.array([[-z * alpha_f, alpha_m], [1.0, -gamma]], dtype=complex)
+    rhs = np.array([[z * (1 - alpha_f), -(1 - alpha_m)], [1.0, 1 - gamma]], dtype=complex)
+    roots = np.linalg.eigvals(np.linalg.solve(lhs, rhs))
+    return complex(roots[np.argmin(np.abs(roots - np.exp(z)))])
+
+
 class GeneralizedAlpha(Stepper):
     """The generalized-alpha method for M y' = f(t, y), on the Stepper's interface: the
     residual is taken at y_{n+alpha_f} = y_n + alpha_f (y_{n+1} - y_n) and t_{n+alpha_f},
@@ -514,6 +530,9 @@ class GeneralizedAlpha(Stepper):
         self.rate_before: np.ndarray | None = None                # y'_{n-1}
         self.h_before: float | None = None
         self.projecting = True
+        # the algebraic entries solved in the last two steps and where they belong (the
+        # residual's time: the pressure that balances it is the pressure there)
+        self.solved: list[tuple[float, np.ndarray]] = []
 
     def trial(self) -> Trial:
         h = self._landed(self.h)
@@ -551,6 +570,7 @@ class GeneralizedAlpha(Stepper):
         hist = self.history
         y = np.asarray(y, dtype=float)
         if self.projecting:
+            self._solved(trial, y)
             self.projecting = self.remapping = False
             self.failures = 0
             self.rate, self.rate_before, self.h_before = self._new_rate(trial, y), None, None
@@ -574,6 +594,7 @@ class GeneralizedAlpha(Stepper):
             return Verdict(False, err, name, reason="error", orders=errors)
         rate = self._new_rate(trial, y)
         self.rate_before, self.h_before, self.rate = self.rate, trial.h, rate
+        self._solved(trial, y)
         self._accept(trial, y)
         if self.s.adaptive:
             self._propose(trial, err, errors, first)
@@ -582,6 +603,23 @@ class GeneralizedAlpha(Stepper):
             self.h = min(self.s.dt, 2.0 * trial.h) if self.failures == 0 else trial.h
             self.failures = 0
         return Verdict(True, err, name, orders=errors)
+
+    def _solved(self, trial: Trial, y: np.ndarray) -> None:
+        if self.algebraic is not None:
+            at = trial.t if trial.t_eval is None else trial.t_eval
+            self.solved = [*self.solved[-1:], (at, np.array(y[self.algebraic], copy=True))]
+
+    def at_new_time(self, y: np.ndarray) -> np.ndarray:
+        """The accepted state with its algebraic entries (the pressure) taken from the
+        residual's time t_{n+alpha_f} to the new time, linearly from the last two solved:
+        the pressure is a constraint's multiplier, second order where the residual is
+        taken, first order read as the pressure at t_{n+1} (tests/test_time_convergence)."""
+        if self.algebraic is None or len(self.solved) < 2 or self.solved[-1][0] == self.t:
+            return y
+        (t0, p0), (t1, p1) = self.solved
+        out = np.array(y, copy=True)
+        out[self.algebraic] = p1 + (self.t - t1) / (t1 - t0) * (p1 - p0)
+        return out
 
     def _propose(self, trial: Trial, err: float, errors: dict[int, float], first: bool) -> None:
         if first:
@@ -612,21 +650,35 @@ class GeneralizedAlpha(Stepper):
         self.rate_before = self.h_before = None
 
     def state(self) -> dict:
-        """Stepper.state() with the rates y'_n, y'_{n-1} after the history's states."""
+        """Stepper.state() with, after the history's states, the rates y'_n, y'_{n-1} and
+        the last solved algebraic entries (as whole states, zero elsewhere)."""
         out = super().state()
         rates = [self.rate] + ([self.rate_before] if self.rate_before is not None else [])
-        out["states"] = np.array([*self.history.states, *rates], dtype=float)
-        out["n_rates"] = len(rates)
+        solved = []
+        for _, values in self.solved:
+            full = np.zeros_like(self.rate)
+            full[self.algebraic] = values
+            solved.append(full)
+        out["states"] = np.array([*self.history.states, *rates, *solved], dtype=float)
+        out["n_rates"] = len(rates) + len(solved)        # what follows the history
+        out["n_solved"] = len(solved)
+        out["solved_times"] = np.array([t for t, _ in self.solved], dtype=float)
         out["h_before"] = math.nan if self.h_before is None else float(self.h_before)
         return out
 
     def set_state(self, state: dict) -> None:
-        n_rates = int(state["n_rates"])
+        n_after, n_solved = int(state["n_rates"]), int(state["n_solved"])
         states = list(state["states"])
-        rates = states[len(states) - n_rates:]
-        super().set_state({**state, "states": states[:len(states) - n_rates]})
+        after = states[len(states) - n_after:]
+        super().set_state({**state, "states": states[:len(states) - n_after]})
+        rates, solved = after[:n_after - n_solved], after[n_after - n_solved:]
         self.rate = np.array(rates[0], dtype=float, copy=True)
-        self.rate_before = np.array(rates[1], dtype=float, copy=True) if n_rates > 1 else None
+        self.rate_before = np.array(rates[1], dtype=float, copy=True) if len(rates) > 1 \
+            else None
+        times = np.atleast_1d(np.asarray(state["solved_times"], dtype=float))
+        self.solved = [(float(t), np.array(v, dtype=float)[self.algebraic])
+                       for t, v in zip(times, solved, strict=True)] \
+            if self.algebraic is not None else []
         h_before = float(state["h_before"])
         self.h_before = None if math.isnan(h_before) else h_before
 

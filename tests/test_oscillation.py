@@ -89,7 +89,7 @@ def test_a_run_checks_its_flutter_from_its_own_solver_csv(tmp_path):
     found = oscillation.run_flutter(path, True, said.append)
     assert found["steps_per_period"] == pytest.approx(16.0, rel=0.01)
     assert said == [found["note"]] and "a tighter time.rtol" in said[0]
-    assert math.isclose(found["bdf_frequency_ratio"],
+    assert math.isclose(found["frequency_ratio"],
                         oscillation.step_resolution(found["steps_per_period"], 2)[0])
     assert found["amplitude"] == pytest.approx(0.2, rel=0.1)   # no 1e6 of a rejected row
     path.write_text("step,t_s,dt_s,order,contact_force_N_per_m\n1,0.1,0.1,2,3\n")  # no
@@ -114,7 +114,7 @@ def test_an_oscillation_faster_than_half_the_steps_is_not_measured_as_resolved()
     t, force = _flutter(1e-3, f=30.0)
     found = oscillation.resolution_note(t, force, np.full(t.size, 0.02), np.full(t.size, 2),
                                         adaptive=False)            # 20 ms steps on 30 Hz
-    assert found["steps_per_period"] < 2 and math.isnan(found["bdf_frequency_ratio"])
+    assert found["steps_per_period"] < 2 and math.isnan(found["frequency_ratio"])
     assert "fewer than 2" in found["note"]
 
 

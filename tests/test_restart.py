@@ -188,11 +188,14 @@ def assert_same_run(a, b, rtol):
     ("seed_new", SEED, 37, None),                                   # BDF2, Jacobian reuse
     ("seed_new", SEED + ["output.checkpoint_interval=0.2"], 37, 20),  # killed after step 37
     ("seed_new", SEED + ["time.adaptive=true", "time.rtol=1e-2"], 9, None),  # step, order
+    ("seed_new", SEED + ["time.scheme=generalized_alpha"], 37, None),   # the rates too
+    ("seed_new", SEED + ["time.scheme=generalized_alpha", "time.adaptive=true",
+                         "time.rtol=1e-2"], 9, None),
     ("seed_new", SEED + ["contact.tau.kind=previous_pressure"], 97, None),  # tau a field
     ("leaflets_static", ["time.end=4.0", "time.dt=1.0", "contact.method=default_augmented"],
      2, None),                                                      # steady sweep, AL tau
-], ids=["bdf2_reuse", "from_an_earlier_checkpoint", "adaptive", "tau_field",
-        "steady_augmented"])
+], ids=["bdf2_reuse", "from_an_earlier_checkpoint", "adaptive", "generalized_alpha",
+        "generalized_alpha_adaptive", "tau_field", "steady_augmented"])
 def test_a_resumed_run_gives_the_uninterrupted_numbers(case, overrides, step, earlier,
                                                       tmp_path):
     reference = Simulation(config.load(CONFIGS / f"{case}.yaml", overrides),

@@ -41,6 +41,21 @@ def test_bdf2_converges_at_second_order_in_dt_on_the_coupled_ale_system():
         assert order == pytest.approx(2.0, abs=0.35), (name, order)   # measured 2.18-2.24
 
 
+@pytest.mark.parametrize("rho", [0.0, 0.5])
+def test_generalized_alpha_converges_at_second_order_on_the_coupled_ale_system(rho):
+    """The whole monolithic system in one generalized-alpha step: fluid, structure and the
+    fluid mesh at t_{n+alpha_f}, their rates at t_{n+alpha_m}, the pressure a multiplier
+    there, taken to t_{n+1} for the outputs (read as the pressure at t_{n+1} itself, the
+    force on a leaflet converges at order 0.93). Measured 1.67-2.20. rho_inf = 1 lets the
+    leaflets' unresolved high modes ring undamped at these steps: its values agree to 1e-4
+    (BDF2's to 2 %) but not in an asymptotic order."""
+    runs = [run("time.scheme=generalized_alpha", f"time.rho_inf={rho}", f"time.dt={dt}")
+            for dt in DTS]
+    for name in QOIS:
+        order = observed_order([r.quantities[name] for r in runs])
+        assert order == pytest.approx(2.0, abs=0.35), (name, order)
+
+
 def test_bdf1_is_first_order_so_the_check_can_tell():
     runs = [run("time.scheme=bdf1", f"time.dt={dt}") for dt in DTS]
     order = observed_order([r.quantities["ux_al_mid_m"] for r in runs])

@@ -191,6 +191,8 @@ def _arrays(rec: Record, names: DofNames) -> dict[str, np.ndarray]:
         if point is not None:
             out[f"solver/{which}/x"] = point["x"]
             out[f"solver/{which}/past"] = point["past"]
+            if point.get("previous") is not None:           # generalized-alpha
+                out[f"solver/{which}/previous"] = point["previous"]
             if point["tau"] is not None:
                 tau = np.zeros(len(rec.w))
                 tau[names.tau_dofs] = point["tau"]
@@ -253,6 +255,7 @@ def _write_file(path: Path, rec: Record, keys, data, mesh: dict) -> None:
                 g = sv.require_group(which)
                 for k in ("t", "alpha0", "dt"):
                     g.attrs[k] = point[k]
+                g.attrs["weight"] = point.get("weight", 1.0)
         out = f.require_group("outputs")
         for k, v in rec.outputs.items():
             out.attrs[k] = v
@@ -348,8 +351,8 @@ def read(meta: Meta, names: DofNames) -> Record:
     a = raw["attrs"]
     kind = str(a["kind"])
     stepper = dict(raw["stepper"])
-    if kind == "transient":
-        n = len(stepper["times"])
+    if kind == "transient":          # the history's states, then generalized-alpha's rates
+        n = len(stepper["times"]) + int(stepper.get("n_rates", 0))
         stepper["states"] = np.array([local(f"stepper/state_{i}") for i in range(n)])
     else:
         stepper["states"] = data["stepper/raw_states"]
@@ -359,7 +362,9 @@ def read(meta: Meta, names: DofNames) -> Record:
         points[which] = None if p is None else {
             "t": float(p["t"]), "alpha0": float(p["alpha0"]), "dt": float(p["dt"]),
             "x": local(f"solver/{which}/x"), "past": local(f"solver/{which}/past"),
-            "tau": local_tau(f"solver/{which}/tau")}
+            "tau": local_tau(f"solver/{which}/tau"), "weight": float(p.get("weight", 1.0)),
+            "previous": local(f"solver/{which}/previous")
+            if f"solver/{which}/previous" in data else None}
     solver = {"jacobian_alpha": _none(raw["solver"]["attrs"]["jacobian_alpha"]),
               "fresh_next": bool(raw["solver"]["attrs"]["fresh_next"]), "points": points}
     return Record(kind=kind, t=float(a["t"]), steps=int(a["steps"]), newton=int(a["newton"]),

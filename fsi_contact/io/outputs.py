@@ -85,7 +85,8 @@ class RunLog:
         wall = run.wall()
         done = run.t - t_start
         eta = wall * (end - run.t) / done if done >= 0.01 * (end - t_start) else math.nan
-        order = f"BDF{trial.order}  " if transient else ""
+        order = ("gen-alpha  " if trial.weight != 1.0 else f"BDF{trial.order}  ") \
+            if transient else ""
         err = f"err {verdict.error:.2f}  " if verdict and math.isfinite(verdict.error) \
             and adaptive else ""
         self.progress(f"step {run.steps}  t = {run.t:.5g} / {end:g} s  dt = {trial.h:.3g} s  "

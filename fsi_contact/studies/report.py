@@ -614,12 +614,12 @@ def flutter_section(summary: dict) -> list[str]:
     text = (f"The contact force oscillates at {f['frequency_Hz']:.4g} Hz, "
             f"{100 * f['amplitude']:.3g} % of its mean over its last 2 s of contact, with "
             f"{f['steps_per_period']:.3g} steps a period" + (
-                f": BDF{f['order']} there gives a linear oscillation "
-                f"{100 * (1 - f['bdf_frequency_ratio']):.2g} % too low a frequency and keeps "
-                f"{100 * f['bdf_amplitude_per_period']:.3g} % of it a period."
-                if math.isfinite(f["bdf_frequency_ratio"]) else "."))
+                f": {f['scheme']} there gives a linear oscillation "
+                f"{100 * (1 - f['frequency_ratio']):.2g} % too low a frequency and keeps "
+                f"{100 * f['amplitude_per_period']:.3g} % of it a period."
+                if math.isfinite(f["frequency_ratio"]) else "."))
     verdict = ("Not resolved in time: " + f["note"].removeprefix("note: ").split(": ", 1)[-1]
-               if f["note"] else "Resolved in time (BDF's frequency error below 0.5 %).")
+               if f["note"] else "Resolved in time (the scheme's frequency error below 0.5 %).")
     return ["## Contact flutter", "", text, verdict, ""]
 
 

@@ -18,9 +18,10 @@ from ..test_restart import SEED, assert_same_run, run_interrupted
 # (measured 4e-15): far above round-off, far below the Newton tolerance's effects (1e-8).
 @pytest.mark.parametrize("case, overrides, step", [
     ("seed_new", SEED, 37),
+    ("seed_new", SEED + ["time.scheme=generalized_alpha"], 37),
     ("leaflets_static", ["time.end=4.0", "time.dt=1.0", "contact.method=default_augmented"],
      2),
-], ids=["bdf2_reuse", "steady_augmented"])
+], ids=["bdf2_reuse", "generalized_alpha", "steady_augmented"])
 def test_a_run_resumed_on_two_ranks_gives_the_uninterrupted_numbers(case, overrides, step,
                                                                      tmp_path):
     comm = MPI.COMM_WORLD
