@@ -139,7 +139,8 @@ def _parser() -> argparse.ArgumentParser:
                          "the run's name, so it is a run of its own)")
     sp.add_argument("--rerun", action="store_true",
                     help="turek: run again the runs that did not finish (default: keep them)")
-    sp.add_argument("--scenes", nargs="+", choices=["seed", "csm3", "fsi1", "seed_undamped"],
+    sp.add_argument("--scenes", nargs="+",
+                    choices=["seed", "csm3", "fsi1", "fsi3_window", "seed_undamped"],
                     help="work-precision: scenes (default: all)")
     sp.add_argument("--quick", action="store_true",
                     help="work-precision: a short smoke run of the machinery")

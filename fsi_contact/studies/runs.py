@@ -63,6 +63,21 @@ def adaptive(rtol: float, study: str = "time", extra=()) -> Case:
                 ("time.adaptive=true", f"time.rtol={rtol}", *extra))
 
 
+def alpha(dt: float, rho: float, study: str = "time", extra=()) -> Case:
+    """Fixed generalized-alpha steps with that rho_inf."""
+    return Case(f"gen-alpha rho={rho:g} dt={dt:g}", study, f"gen-alpha {rho:g}", dt,
+                ("time.scheme=generalized_alpha", f"time.rho_inf={rho}", f"time.dt={dt}",
+                 "time.adaptive=false", *extra))
+
+
+def alpha_adaptive(rtol: float, rho: float, study: str = "time", extra=()) -> Case:
+    """Adaptive generalized-alpha steps with that rho_inf."""
+    return Case(f"gen-alpha rho={rho:g} adaptive rtol={rtol:g}", study,
+                f"gen-alpha {rho:g} adaptive", rtol,
+                ("time.scheme=generalized_alpha", f"time.rho_inf={rho}", "time.adaptive=true",
+                 f"time.rtol={rtol}", *extra))
+
+
 def level(n: int, time_case: Case) -> Case:
     return Case(f"level {n}", "space", time_case.method, n,
                 (*time_case.overrides, f"mesh.refinement={n}"), time_case.config)

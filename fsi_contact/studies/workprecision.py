@@ -26,7 +26,17 @@ from ..io.run_folder import WORK_PRECISION, claim
 from ..io.tables import read_table
 from .periodic import fundamental, periodic_stats
 from .references import TUREK_HRON
-from .runs import Record, Scene, adaptive, fixed, level, run_case, steady_level
+from .runs import (
+    Record,
+    Scene,
+    adaptive,
+    alpha,
+    alpha_adaptive,
+    fixed,
+    level,
+    run_case,
+    steady_level,
+)
 
 # ------------------------------------------------------------------------- quantities
 
@@ -148,6 +158,22 @@ def _published(case: str) -> dict[str, float]:
 
 
 # the seed's fixed BDF2 steps: from where the onset time is 5 % off (0.1 s) down to 1 ms
+def fsi3_window_qois(run: Path) -> dict[str, float]:
+    """Turek-Hron FSI3 over [5, 6] s, once its oscillation is periodic (about 5 s at
+    level 0): mean, amplitude and frequency of u_y(A), drag and lift (periodic_stats over
+    the window's full periods: 5 of the lift, 11 of the drag)."""
+    s = read_table(run / "series.csv")
+    t = s["t_s"]
+    keep = (t >= FSI3_WINDOW[0] - 1e-9) & (t <= FSI3_WINDOW[1] + 1e-9)
+    out = {}
+    for name, short in (("uy_A_m", "uy"), ("drag_N_per_m", "drag"), ("lift_N_per_m", "lift")):
+        st = periodic_stats(t[keep], s[name][keep], periods=None, tolerance=1.0)
+        out |= {f"{short}_mean": st.mean, f"{short}_amplitude": st.amplitude,
+                f"{short}_frequency_Hz": st.frequency}
+    return out
+
+
+FSI3_WINDOW = (5.0, 6.0)
 SEED_BDF2_DTS = (0.2, 0.1, 0.0625, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
 FSI1_BDF2_DTS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)     # 0.1 s still reaches 1 %
 
@@ -166,7 +192,9 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
             "seed", "seed_new_damped.yaml", seed_base, seed_qois,
             tuple([fixed("bdf1", dt) for dt in (0.01, 0.005, 0.002, 0.001)]
                   + [fixed("bdf2", dt) for dt in SEED_BDF2_DTS]
-                  + [adaptive(r) for r in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)]),
+                  + [adaptive(r) for r in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4)]
+                  + [alpha(dt, 0.5) for dt in (0.2, 0.1, 0.05, 0.02, 0.01)]
+                  + [alpha_adaptive(r, 0.5) for r in (1e-2, 1e-3, 1e-4)]),
             seed_ref, tuple(level(n, seed_adaptive) for n in range(4)),
             note="The paper's scene with Kelvin-Voigt damping in the leaflets "
                  "(configs/seed_new_damped.yaml); reference: fixed BDF2 at dt = 0.25 ms."),
@@ -174,7 +202,11 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
             "csm3", "turek_hron_csm3.yaml", csm3_base, csm3_qois,
             tuple([fixed("bdf1", dt) for dt in (0.005, 0.002, 0.001)]
                   + [fixed("bdf2", dt) for dt in (0.02, 0.01, 0.005, 0.0025)]
-                  + [adaptive(r) for r in (1e-2, 1e-3, 1e-4, 1e-5)]),
+                  + [adaptive(r) for r in (1e-2, 1e-3, 1e-4, 1e-5)]
+                  + [alpha(dt, 0.5) for dt in (0.04, 0.02, 0.01, 0.005)]
+                  + [alpha(dt, 0.9) for dt in (0.02, 0.01, 0.005)]
+                  + [alpha(dt, 1.0) for dt in (0.01, 0.005)]
+                  + [alpha_adaptive(r, 0.5) for r in (1e-3, 1e-4, 1e-5)]),
             adaptive(1e-6, "reference"),
             tuple(level(n, adaptive(1e-5)) for n in range(3)),
             published=_published("csm3"),
@@ -186,13 +218,26 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
             "fsi1", "turek_hron_fsi1_transient.yaml", fsi1_base, end_qois(fsi1_names),
             tuple([fixed("bdf1", dt) for dt in (0.02, 0.01, 0.005)]
                   + [fixed("bdf2", dt) for dt in FSI1_BDF2_DTS]
-                  + [adaptive(r) for r in (1e-2, 1e-3, 1e-4)]),
+                  + [adaptive(r) for r in (1e-2, 1e-3, 1e-4)]
+                  + [alpha(dt, 0.5) for dt in (0.2, 0.1, 0.05, 0.02)]
+                  + [alpha_adaptive(r, 0.5) for r in (1e-2, 1e-3, 1e-4)]),
             adaptive(1e-6, "reference"),
             tuple(steady_level(n, "turek_hron_fsi1.yaml") for n in range(3)),
             published=_published("fsi1"),
             note="Turek-Hron FSI1 from rest, the inflow ramped up over 1 s, to t = 3 s; "
                  "reference: adaptive rtol = 1e-6; in space: the steady problem (no time "
                  "error at all)."),
+        "fsi3_window": Scene(
+            "fsi3_window", "turek_hron_fsi3.yaml",
+            (f"time.end={FSI3_WINDOW[1]}", f"output.interval={FSI3_WINDOW[1]}",
+             "output.tables=false", *series),
+            fsi3_window_qois,
+            tuple([fixed("bdf2", dt) for dt in (0.004, 0.002, 0.001)]
+                  + [alpha(dt, 0.5) for dt in (0.008, 0.004, 0.002)]),
+            alpha(5e-4, 0.5, "reference"), (),
+            note="Turek-Hron FSI3 at level 0 (the shipped config: frozen-mesh Jacobian), "
+                 "its periodic window [5, 6] s; time error only, against "
+                 "generalized-alpha (rho_inf 0.5) at dt = 0.5 ms on the same mesh."),
         "seed_undamped": Scene(
             "seed_undamped", "seed_new.yaml",
             ("time.end=3", "output.interval=3", "output.tables=false", *series),
@@ -330,7 +375,9 @@ def plot(scene: Scene, records: list[Record], ref: Record, out: Path) -> Path | 
     if not names:
         return None
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
-    for method, style in (("bdf1", "s--"), ("bdf2", "o-"), ("adaptive", "^-")):
+    methods = list(dict.fromkeys(r.case.method for r in records))
+    styles = ("s--", "o-", "^-", "D-", "v--", "P-", "X--", "*-")
+    for method, style in zip(methods, styles * 2, strict=False):
         rows = [r for r in records if r.case.method == method and r.status == "finished"]
         if not rows:
             continue
