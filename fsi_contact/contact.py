@@ -172,10 +172,22 @@ class ContactCoupling:
         # interpolant undershoots below zero, where the exponential branch blows up. The
         # law therefore sees max(tau, floor) at each quadrature point.
         tau_q = ufl.max_value(self.tau, cfg_contact.tau.floor) if self.tau_is_field else self.tau
-        self.pressure_expr = law.hertz_pressure(self.gap_expr, tau_q, self.C)
+        self.pressure_expr = law.hertz_pressure(self.gap_expr, tau_q, self.C)   # reported
+        # the law where the residual is taken: the new state, or generalized-alpha's
+        # t_{n+alpha_f} (a force in the momentum balance there, as the fluid's and the
+        # structure's: at t_{n+1} instead, the contact force of a quasi-static closure
+        # was first order in dt)
+        acting = self.pressure_expr
+        self.w_mirror_previous = None
+        if problem.weight is not None:
+            self.w_mirror_previous = fem.Function(W, name="mirror_previous")
+            before = law.gap(gap0, ufl.split(self.w_mirror_previous)[d_index],
+                             problem.field("d", problem.previous), N)
+            acting = law.hertz_pressure(problem.weight * self.gap_expr
+                                        + (1 - problem.weight) * before, tau_q, self.C)
         ids = tuple(FACET_TAGS[n] for n in pair)
         self.ds = problem.ds(ids)
-        self.F = scale * law.traction_residual(self.pressure_expr, N, psi, self.ds)
+        self.F = scale * law.traction_residual(acting, N, psi, self.ds)
         self.J_mirror = ufl.derivative(self.F, self.w_mirror)
         self._report_forms(N)
         self.nodes = self._owned_nodes()
@@ -251,6 +263,11 @@ class ContactCoupling:
     def update_mirror(self, x: PETSc.Vec) -> None:
         self.P.mult(x, self.w_mirror.vector)
         self.w_mirror.x.scatter_forward()
+
+    def set_previous(self, previous) -> None:
+        """Generalized-alpha: the mirror of the state before the step (for its gaps)."""
+        self.P.mult(previous.vector, self.w_mirror_previous.vector)
+        self.w_mirror_previous.x.scatter_forward()
 
     # ------------------------------------------------------------------ nodal values
     def _owned_nodes(self):

@@ -456,6 +456,8 @@ class Problem:
             self.weight.value = weight
             if previous is not None:
                 self.previous.x.array[:] = previous
+                if self.contact is not None:
+                    self.contact.set_previous(self.previous)
 
     def at_new_time(self, state: np.ndarray) -> None:
         """After an accepted step, `state` (the stepper's at the new time): everything
