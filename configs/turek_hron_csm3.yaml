@@ -7,6 +7,9 @@ materials:
 boundary:
   gravity: {kind: constant, offset: 0.0, amplitude: 2.0}   # m/s^2, from t = 0
 contact: {method: none}
-time: {scheme: bdf2, end: 10.0, dt: 0.005}
+# generalized-alpha, adaptive: BDF2 damps the undamped flag's swing (adaptive BDF at rtol
+# 1e-3 was 3.3 % off in amplitude); docs/time-stepping.md#which-scheme
+time: {scheme: generalized_alpha, rho_inf: 0.5, adaptive: true, rtol: 1.0e-3, end: 10.0,
+       dt: 0.005}
 mesh: {refinement: 0, size_bulk: 0.02, size_interface: 0.01, layers: 2}
 output: {interval: 0.01}

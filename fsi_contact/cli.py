@@ -119,10 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--levels", type=int, nargs="+", default=[0, 1],
                     help="turek: mesh refinement levels (default: 0 1)")
     sp.add_argument("--dt", type=float, nargs="+", metavar="SECONDS",
-                    help="turek, periodic cases: fixed BDF steps, one run per value")
+                    help="turek, periodic cases: fixed steps of the config's scheme, one run "
+                         "per value")
     sp.add_argument("--rtol", type=float, nargs="+",
-                    help="turek, periodic cases: adaptive BDF tolerances, one run per value "
-                         "(with neither --dt nor --rtol: each config's own time settings)")
+                    help="turek, periodic cases: adaptive tolerances (the config's scheme), "
+                         "one run per value (with neither --dt nor --rtol: each config's own "
+                         "time settings)")
     sp.add_argument("--end", type=float, metavar="SECONDS",
                     help="turek, periodic cases: end time (default: each config's)")
     sp.add_argument("--window", type=float, metavar="SECONDS",

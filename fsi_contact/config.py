@@ -47,6 +47,11 @@ class Contact:
         "inside every transient step; default_augmented: the paper's default, tau an "
         "augmented-Lagrangian unknown and a steady solve per step (time.scheme: steady)")
     penalty: float = spec(1.0e9, unit="Pa/m", gt=0.0, doc="C in B(g) = tau - g C")
+    quadrature: Literal["nodal", "gauss"] = spec(
+        "nodal", doc="where the law is evaluated on the contact faces: nodal: at the contact "
+        "nodes (Gauss-Lobatto points, Simpson's weights on a P2 edge), so the reported nodal "
+        "pressures and gaps are those that act; gauss: at the Gauss points of "
+        "numerics.quadrature_degree (between the nodes, where the reports do not look)")
     tau: Tau = field(default_factory=Tau)
     augmented_tolerance: float = spec(1.0e-3, gt=0.0, lt=1.0,
                                       doc="relative change of tau that ends the AL loop")

@@ -185,14 +185,30 @@ class ContactCoupling:
                              problem.field("d", problem.previous), N)
             acting = law.hertz_pressure(problem.weight * self.gap_expr
                                         + (1 - problem.weight) * before, tau_q, self.C)
+        self.measure = self._measure()
         ids = tuple(FACET_TAGS[n] for n in pair)
-        self.ds = problem.ds(ids)
+        self.ds = self.measure(ids)
         self.F = scale * law.traction_residual(acting, N, psi, self.ds)
         self.J_mirror = ufl.derivative(self.F, self.w_mirror)
         self._report_forms(N)
         self.nodes = self._owned_nodes()
 
     # ------------------------------------------------------------------ set-up
+    def _measure(self):
+        """The contact faces' measure. nodal: Gauss-Lobatto points at the displacement's
+        nodes (P2: an edge's ends and middle, Simpson's weights), so the law holds at the
+        nodes the pairing and the reports use: with Gauss points between them, a stiff
+        penalty (C = 1e11) carried the whole load there while every node read an open gap
+        and zero pressure. The residual, its exact Jacobian and the reported force and
+        length all take this measure."""
+        pb = self.problem
+        if self.cfg.quadrature == "gauss":
+            return pb.ds
+        degree = pb.W.sub(pb.index["d"]).ufl_element().degree()
+        md = {"quadrature_rule": "GLL", "quadrature_degree": max(2 * degree - 1, 1)}
+        return ufl.Measure("ds", domain=pb.mesh, subdomain_data=pb.sm.facet_tags,
+                           metadata=md)
+
     def _build_pairing_matrix(self):
         pb = self.problem
         imap = pb.W.dofmap.index_map
@@ -250,14 +266,14 @@ class ContactCoupling:
         return f
 
     def _report_forms(self, N):
-        pb = self.problem
         self.force_forms = []
         for name in self.pair:
-            ds = pb.ds(FACET_TAGS[name])
+            ds = self.measure(FACET_TAGS[name])
             self.force_forms.append([fem.form(self.pressure_expr * N[c] * ds) for c in (0, 1)])
         active = ufl.conditional(ufl.gt(self.pressure_expr, REPORT_FLOOR_PA), 1.0, 0.0)
-        self.length_form = fem.form(active * pb.ds(FACET_TAGS[self.pair[0]]))
-        self.normal_force_form = fem.form(self.pressure_expr * pb.ds(FACET_TAGS[self.pair[0]]))
+        ds = self.measure(FACET_TAGS[self.pair[0]])
+        self.length_form = fem.form(active * ds)
+        self.normal_force_form = fem.form(self.pressure_expr * ds)
 
     # ------------------------------------------------------------------ Newton
     def update_mirror(self, x: PETSc.Vec) -> None:

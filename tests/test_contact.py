@@ -171,6 +171,31 @@ def test_new_method_keeps_penetration_within_its_penalty_bound_on_the_seed():
     assert bound < 0.01 * cfg.geometry.leaflet_thickness
 
 
+def test_the_reported_nodal_pressures_are_the_ones_that_act():
+    """A stiff penalty (C = 1e11) and a soft posterior leaflet: with the law at Gauss
+    points between the nodes the whole load sat there while every node read an open gap and
+    zero pressure (contact.quadrature: gauss: force 6.8 N/m at 1 s, peak 0 Pa, this test
+    fails). With the law at the nodes (the default), Simpson's rule over the reported
+    nodal pressures is the contact force, and the peak over the contact length bounds the
+    mean pressure."""
+    cfg = config.load(CONFIGS / "seed_new_damped.yaml", [
+        "contact.penalty=1e11", "materials.leaflet_pl.young_modulus=5e5", "time.end=1",
+        "output.interval=1", "output.fields=false", "output.tables=false"])
+    sim = Simulation(cfg, None, MPI.COMM_SELF, quiet=True)
+    sim.run()
+    c = sim.problem.contact
+    (_, p), _ = c.nodal_gap_and_pressure()
+    x = c.sides[0].x                                    # sorted along the side (serial)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(x, axis=0), axis=1))])
+    assert len(p) % 2 == 1                              # P2: vertex, middle, vertex, ...
+    simpson = sum((s[k + 2] - s[k]) / 6 * (p[k] + 4 * p[k + 1] + p[k + 2])
+                  for k in range(0, len(p) - 2, 2))
+    force = c.force()
+    assert force > 1.0                                  # closed
+    assert simpson == pytest.approx(force, rel=1e-9)
+    assert p.max() * c.quantities()["contact_length_m"] >= force
+
+
 @pytest.fixture(scope="module")
 def hertz():
     cfg = config.load(CONFIGS / "hertz.yaml")

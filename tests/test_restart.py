@@ -189,8 +189,10 @@ def assert_same_run(a, b, rtol):
     ("seed_new", SEED + ["output.checkpoint_interval=0.2"], 37, 20),  # killed after step 37
     ("seed_new", SEED + ["time.adaptive=true", "time.rtol=1e-2"], 9, None),  # step, order
     ("seed_new", SEED + ["time.scheme=generalized_alpha"], 37, None),   # the rates too
-    ("seed_new", SEED + ["time.scheme=generalized_alpha", "time.adaptive=true",
-                         "time.rtol=1e-2"], 9, None),
+    # adaptive generalized-alpha on the damped scene: on the undamped one, with its static
+    # inlet, nothing damps the flutter and the steps fall to 1 us by 0.85 s
+    ("seed_new_damped", SEED + ["time.scheme=generalized_alpha", "time.adaptive=true",
+                                "time.rtol=1e-2"], 9, None),
     ("seed_new", SEED + ["contact.tau.kind=previous_pressure"], 97, None),  # tau a field
     ("leaflets_static", ["time.end=4.0", "time.dt=1.0", "contact.method=default_augmented"],
      2, None),                                                      # steady sweep, AL tau

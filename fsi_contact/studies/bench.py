@@ -251,9 +251,13 @@ def _time_setting(run: Run, folder: Path) -> str:
     if tc.get("scheme") == "steady":
         return "steady"
     end = f" to {tc['end']:g} s" if "end" in tc else ""
+    scheme = tc.get("scheme", "bdf2")
+    if scheme == "generalized_alpha":
+        scheme = f"gen-alpha rho_inf {tc.get('rho_inf', 0.5):g}"
     if tc.get("adaptive"):
-        return f"adaptive rtol {tc.get('rtol'):g}{end}"
-    return f"{tc.get('scheme')} dt {tc.get('dt'):g} s{end}"
+        return f"{'' if scheme.startswith('bdf') else scheme + ' '}adaptive rtol " \
+               f"{tc.get('rtol'):g}{end}"
+    return f"{scheme} dt {tc.get('dt'):g} s{end}"
 
 
 def steady_rows(runs: list[Run], analyses: dict[int, Analysis]) -> list[str]:

@@ -59,8 +59,9 @@ def fixed(method: str, dt: float, study: str = "time", extra=()) -> Case:
 
 
 def adaptive(rtol: float, study: str = "time", extra=()) -> Case:
+    """Adaptive BDF (whatever the scene's config ships with)."""
     return Case(f"adaptive rtol={rtol:g}", study, "adaptive", rtol,
-                ("time.adaptive=true", f"time.rtol={rtol}", *extra))
+                ("time.scheme=bdf2", "time.adaptive=true", f"time.rtol={rtol}", *extra))
 
 
 def alpha(dt: float, rho: float, study: str = "time", extra=()) -> Case:

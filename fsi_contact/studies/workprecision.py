@@ -160,16 +160,20 @@ def _published(case: str) -> dict[str, float]:
 # the seed's fixed BDF2 steps: from where the onset time is 5 % off (0.1 s) down to 1 ms
 def fsi3_window_qois(run: Path) -> dict[str, float]:
     """Turek-Hron FSI3 over [5, 6] s, once its oscillation is periodic (about 5 s at
-    level 0): mean, amplitude and frequency of u_y(A), drag and lift (periodic_stats over
-    the window's full periods: 5 of the lift, 11 of the drag)."""
+    level 0): amplitude and frequency of u_y(A), drag and lift, and the drag's mean
+    (periodic_stats over the window's full periods: 5 of the lift, 11 of the drag). The
+    means of u_y(A) and the lift are left out: they are near zero (1.4 mm against a 35 mm
+    swing), so their relative error says nothing (Turek and Hron compare them to the
+    amplitude)."""
     s = read_table(run / "series.csv")
     t = s["t_s"]
     keep = (t >= FSI3_WINDOW[0] - 1e-9) & (t <= FSI3_WINDOW[1] + 1e-9)
     out = {}
     for name, short in (("uy_A_m", "uy"), ("drag_N_per_m", "drag"), ("lift_N_per_m", "lift")):
         st = periodic_stats(t[keep], s[name][keep], periods=None, tolerance=1.0)
-        out |= {f"{short}_mean": st.mean, f"{short}_amplitude": st.amplitude,
-                f"{short}_frequency_Hz": st.frequency}
+        if short == "drag":
+            out["drag_mean"] = st.mean
+        out |= {f"{short}_amplitude": st.amplitude, f"{short}_frequency_Hz": st.frequency}
     return out
 
 
@@ -232,8 +236,8 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
             (f"time.end={FSI3_WINDOW[1]}", f"output.interval={FSI3_WINDOW[1]}",
              "output.tables=false", *series),
             fsi3_window_qois,
-            tuple([fixed("bdf2", dt) for dt in (0.004, 0.002, 0.001)]
-                  + [alpha(dt, 0.5) for dt in (0.008, 0.004, 0.002)]),
+            tuple([fixed("bdf2", dt) for dt in (0.004, 0.003, 0.002)]
+                  + [alpha(dt, 0.5) for dt in (0.008, 0.005, 0.004, 0.002)]),
             alpha(5e-4, 0.5, "reference"), (),
             note="Turek-Hron FSI3 at level 0 (the shipped config: frozen-mesh Jacobian), "
                  "its periodic window [5, 6] s; time error only, against "
