@@ -14,8 +14,8 @@ boundary:
 contact: {method: none}
 # generalized-alpha at 4 ms: over [5, 6] s within 0.8 % (amplitudes) and 0.13 % (frequencies)
 # of a 0.5 ms run, as BDF2 at 2 ms is (0.65 %, 0.12 %), with half the steps; BDF2 at 4 ms is
-# 1.8 % off (docs/work-precision.md#fsi3_window). The time error is a fraction of the space
-# error left at level 0 (0.8-2.9 % against 2010; docs/verification.md)
+# 1.8 % off (docs/work-precision.md#fsi3-window-time-error-only). The time error is a
+# fraction of the space error left at level 0 (0.8-3.0 % against 2010; docs/verification.md)
 time: {scheme: generalized_alpha, rho_inf: 0.5, end: 10.0, dt: 0.004}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)

@@ -600,7 +600,8 @@ def test_fluid_force_on_a_leaflet_is_its_own_share_only():
 #     --set boundary.inflow_mean_velocity.ramp_time=0.1          (OUT/series.csv)
 # Measured spread: fresh Jacobian every iteration against the kept one 8e-9 (lift), 2e-10
 # (drag); 2 ranks against 1: 4e-12. Tolerance 1e-6 relative, 100x the largest spread.
-FSI3_START_OVERRIDES = ["mesh.size_bulk=0.08", "mesh.size_interface=0.016", "time.dt=0.01",
+FSI3_START_OVERRIDES = ["time.scheme=bdf2",                      # as the stored run
+                        "mesh.size_bulk=0.08", "mesh.size_interface=0.016", "time.dt=0.01",
                         "time.end=0.1", "output.interval=0.1", "output.series=true",
                         "output.fields=false", "output.tables=false",
                         "boundary.inflow_mean_velocity.ramp_time=0.1",

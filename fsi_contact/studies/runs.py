@@ -59,7 +59,7 @@ def fixed(method: str, dt: float, study: str = "time", extra=()) -> Case:
 
 
 def adaptive(rtol: float, study: str = "time", extra=()) -> Case:
-    """Adaptive BDF (whatever the scene's config ships with)."""
+    """Adaptive BDF, whatever scheme the scene's config ships with."""
     return Case(f"adaptive rtol={rtol:g}", study, "adaptive", rtol,
                 ("time.scheme=bdf2", "time.adaptive=true", f"time.rtol={rtol}", *extra))
 

@@ -237,7 +237,8 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
              "output.tables=false", *series),
             fsi3_window_qois,
             tuple([fixed("bdf2", dt) for dt in (0.004, 0.003, 0.002)]
-                  + [alpha(dt, 0.5) for dt in (0.008, 0.005, 0.004, 0.002)]),
+                  + [alpha(dt, 0.5) for dt in (0.008, 0.005, 0.004, 0.002)]
+                  + [alpha(dt, 0.9) for dt in (0.006, 0.005)]),
             alpha(5e-4, 0.5, "reference"), (),
             note="Turek-Hron FSI3 at level 0 (the shipped config: frozen-mesh Jacobian), "
                  "its periodic window [5, 6] s; time error only, against "

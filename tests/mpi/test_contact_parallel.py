@@ -32,7 +32,7 @@ def owned_facets(sm, name):
 @pytest.mark.parametrize("case, overrides", [
     ("leaflets_static", ["time.end=6.0"]),
     ("leaflets_static", ["time.end=4.0", "time.dt=1.0", "contact.method=default_augmented"]),
-    ("seed_new", ["time.end=1.0", "output.interval=0.5"]),
+    ("seed_new", ["time.end=1.2", "output.interval=0.4"]),     # contact from 0.91 s
     ("hertz", []),
 ])
 def test_contact_across_ranks_matches_serial(case, overrides, monkeypatch):
