@@ -169,8 +169,9 @@ class ContactCoupling:
         psi = problem.momentum_test
         self.gap_expr = law.gap(gap0, d_m, d, N)
         # A nodal tau field is P2: between a floor-valued node and a loaded one its
-        # interpolant undershoots below zero, where the exponential branch blows up. The
-        # law therefore sees max(tau, floor) at each quadrature point.
+        # interpolant undershoots below zero, where the exponential branch blows up. With
+        # the law at Gauss points (contact.quadrature: gauss) it therefore sees
+        # max(tau, floor) there; at the nodes tau is the nodal value itself.
         tau_q = ufl.max_value(self.tau, cfg_contact.tau.floor) if self.tau_is_field else self.tau
         self.pressure_expr = law.hertz_pressure(self.gap_expr, tau_q, self.C)   # reported
         # the law where the residual is taken: the new state, or generalized-alpha's

@@ -57,7 +57,7 @@ def test_generalized_alpha_converges_at_second_order_on_the_coupled_ale_system(r
 
 
 def test_generalized_alpha_keeps_second_order_through_contact():
-    """The damped paper's scene closes at 0.96 s; at t = 2 s its contact force converges
+    """The damped paper's scene closes at about 0.95 s; at t = 2 s its contact force converges
     at order 2 in dt (measured 1.98; 1.86 with the law at Gauss points) because the contact
     law acts at t_{n+alpha_f}, as a force in the momentum balance there. With the law at
     t_{n+1} instead: order 1.00."""
