@@ -142,7 +142,8 @@ def _parser() -> argparse.ArgumentParser:
     sp.add_argument("--rerun", action="store_true",
                     help="turek: run again the runs that did not finish (default: keep them)")
     sp.add_argument("--scenes", nargs="+",
-                    choices=["seed", "csm3", "fsi1", "fsi3_window", "seed_undamped"],
+                    choices=["seed", "csm3", "fsi1", "fsi3_window", "squeeze_film",
+                             "seed_undamped"],
                     help="work-precision: scenes (default: all)")
     sp.add_argument("--quick", action="store_true",
                     help="work-precision: a short smoke run of the machinery")

@@ -27,6 +27,20 @@ class Fixed:
     component_value: Callable[[float], float] | None = None   # its value(t); None = 0
 
 
+def rigid_translation(facets: tuple[str, ...], displacement: Callable[[float], tuple],
+                      velocity: Callable[[float], tuple]) -> list[Fixed]:
+    """A rigid boundary moved along a prescribed path (a piston, an occluder, a body driven
+    through the fluid): every point of the facets displaced by displacement(t) (m, one
+    entry per coordinate) and moving at velocity(t) (m/s, its derivative): the mesh and the
+    structure there (d), and the fluid on it (v: no slip on a moving wall)."""
+    def uniform(history):
+        def value(x, t):
+            return np.tile(np.asarray(history(t), dtype=float)[:, None], (1, x.shape[1]))
+        return value
+
+    return [Fixed("d", facets, uniform(displacement)), Fixed("v", facets, uniform(velocity))]
+
+
 @dataclass(frozen=True)
 class NormalPressure:
     """Traction -P n on the current boundary (follows the deformation: Nanson's formula)."""
@@ -60,6 +74,15 @@ class FluidForce:
     name: str
     facets: tuple[str, ...]
     component: int
+
+
+@dataclass(frozen=True)
+class Formula:
+    """A known value tabulated beside the measured ones at each output (the prescribed
+    gap, an analytic reference at the current state), as a function of t."""
+
+    name: str
+    value: Callable[[float], float]
 
 
 @dataclass(frozen=True)

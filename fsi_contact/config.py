@@ -169,9 +169,11 @@ class Stabilisation:
 
 @dataclass(frozen=True)
 class MeshMotion:
-    kind: Literal["harmonic", "winslow"] = spec(
+    kind: Literal["harmonic", "compression_stiffened", "winslow"] = spec(
         "harmonic", doc="harmonic: Laplace extension of the structure's motion, stiffened in "
-        "small cells; winslow: Winslow's smoothing (resists inverting cells, costs more)")
+        "small cells; compression_stiffened: the same, also stiffened as cells are squeezed "
+        "(1 / det F: closing films thin evenly; nonlinear); winslow: Winslow's smoothing "
+        "(resists inverting cells, costs more)")
     stiffening: float = spec(1.0, ge=0.0, le=4.0,
                              doc="k = (V_mean / V_cell)^stiffening: small cells stiffer")
     fallback: Literal["winslow", "none"] = spec("winslow", doc=(
@@ -412,7 +414,10 @@ def _build_config(data: dict[str, Any]) -> Config:
     scene = SCENES[scene_name]
     section_types = {"geometry": scene.Geometry, "materials": scene.Materials,
                      "boundary": scene.Boundary}
-    return _build(Config, data, "", section_types)
+    cfg = _build(Config, data, "", section_types)
+    if hasattr(scene, "check"):          # what only the whole case can tell (a path's end)
+        scene.check(cfg)
+    return cfg
 
 
 def _did_you_mean(word: str, choices) -> str:

@@ -46,6 +46,23 @@ class TimeFunction:
         s = {"constant": 1.0, "ramp": x, "smooth_ramp": 0.5 * (1.0 - math.cos(math.pi * x))}
         return self.offset + self.amplitude * s[self.kind]
 
+    def rate(self, t: float) -> float:
+        """d/dt of the history (a prescribed displacement's velocity)."""
+        if self.kind == "constant" or not 0.0 <= t < self.ramp_time:
+            return 0.0
+        x = t / self.ramp_time
+        ds = 1.0 if self.kind == "ramp" else 0.5 * math.pi * math.sin(math.pi * x)
+        return self.amplitude * ds / self.ramp_time
+
+    def integral(self, t: float) -> float:
+        """The history's integral from 0 to t (a prescribed velocity's displacement)."""
+        t = max(t, 0.0)
+        T, x = self.ramp_time, min(t / self.ramp_time, 1.0)
+        during = {"constant": x, "ramp": 0.5 * x * x,
+                  "smooth_ramp": 0.5 * (x - math.sin(math.pi * x) / math.pi)}[self.kind]
+        after = max(t - T, 0.0) / T                 # s = 1 once the ramp is over
+        return self.offset * t + self.amplitude * T * (during + after)
+
 
 @dataclass(frozen=True)
 class Fluid:

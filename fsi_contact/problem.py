@@ -58,6 +58,7 @@ class Problem:
         msh = self.mesh = sm.mesh
         self.fdim = msh.topology.dim - 1
         self.transient = ph.transient
+        self.t = 0.0                        # the boundary values' time (set_time)
 
         # ---- spaces
         cell = msh.ufl_cell()
@@ -213,7 +214,8 @@ class Problem:
         mm = self.cfg.numerics.mesh_motion
         volume, mean = self._cell_volumes("fluid")
         k = mesh_motion.stiffness(volume, mean, mm.stiffening)
-        law = {"harmonic": mesh_motion.harmonic, "winslow": mesh_motion.winslow}[kind]
+        law = {"harmonic": mesh_motion.harmonic, "winslow": mesh_motion.winslow,
+               "compression_stiffened": mesh_motion.compression_stiffened}[kind]
         d = self.field("d")
         phi = ufl.TestFunctions(self.W)[self.index["d"]]
         self.F_mesh = self._mesh_scale * law(d, phi, k, self.cells("fluid"))

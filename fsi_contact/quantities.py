@@ -1,4 +1,5 @@
-"""A scene's named quantities (point displacements, fluid forces), MPI-reduced.
+"""A scene's named quantities (point displacements, fluid forces, known formulas),
+MPI-reduced.
 
 Fluid forces come from the residual of the fluid momentum equation (variationally
 consistent), node by node, except at the body's end nodes that also lie on another fluid
@@ -15,7 +16,7 @@ import ufl
 from dolfinx import fem, geometry
 from mpi4py import MPI
 
-from .conditions import FluidForce, PointDisplacement
+from .conditions import FluidForce, Formula, PointDisplacement
 from .physics.fluid import cauchy_stress
 from .physics.kinematics import deformation_gradient
 from .tags import CELL_TAGS, FACET_TAGS
@@ -126,4 +127,6 @@ class Quantities:
                 out[s.name] = -reaction.dot(chi)                       # force ON the body
                 if ends is not None:
                     out[s.name] += comm.allreduce(fem.assemble_scalar(ends), op=MPI.SUM)
+            elif isinstance(s, Formula):
+                out[s.name] = float(s.value(p.t))
         return out

@@ -37,6 +37,7 @@ FACET_TAGS = MappingProxyType({
     "contact_indenter": 38,
     "fixed_block": 39,
     "symmetry": 40,         # mirror plane: normal displacement fixed
+    "moving_body": 41,      # a rigid boundary on a prescribed path
 })
 
 

@@ -196,8 +196,11 @@ def assert_same_run(a, b, rtol):
     ("seed_new", SEED + ["contact.tau.kind=previous_pressure"], 97, None),  # tau a field
     ("leaflets_static", ["time.end=4.0", "time.dt=1.0", "contact.method=default_augmented"],
      2, None),                                                      # steady sweep, AL tau
+    # a prescribed path, the compression-stiffened mesh motion, generalized-alpha
+    ("squeeze_film", ["time.end=0.3", "output.interval=0.1",
+                      "time.scheme=generalized_alpha"], 17, None),
 ], ids=["bdf2_reuse", "from_an_earlier_checkpoint", "adaptive", "generalized_alpha",
-        "generalized_alpha_adaptive", "tau_field", "steady_augmented"])
+        "generalized_alpha_adaptive", "tau_field", "steady_augmented", "prescribed_path"])
 def test_a_resumed_run_gives_the_uninterrupted_numbers(case, overrides, step, earlier,
                                                       tmp_path):
     reference = Simulation(config.load(CONFIGS / f"{case}.yaml", overrides),

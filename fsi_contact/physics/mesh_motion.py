@@ -4,6 +4,11 @@ harmonic: div(k Grad d) = 0 with k = (V_ref / V_cell)^stiffening: small cells (r
           the interface) are stiffer and move almost rigidly; large cells absorb the motion.
           V_cell is a DG0 field of reference cell volumes (FFCx has no CellVolume on curved
           cells).
+compression_stiffened: the harmonic law with k also divided by det F (Jacobian-based
+          stiffening, after Stein, Tezduyar and Benney 2003, here on the total motion):
+          a cell stiffens as it is squeezed, so a closing film thins evenly instead of at
+          its most curved side, and the flux k |Grad d| needed to squash a cell to det F -> 0
+          grows without bound: no cell reaches zero. Nonlinear.
 winslow:  the first variation of the Winslow functional  int k tr(F^T F) / det F dX, the
           Dirichlet energy of the inverse map (in 2-D tr(C)/J = tr(C^-1) J). It grows without
           bound as det F -> 0, so it resists inverting cells. Nonlinear.
@@ -16,6 +21,11 @@ from .kinematics import deformation_gradient
 
 def harmonic(d, phi, stiffness, dx):
     return stiffness * ufl.inner(ufl.grad(d), ufl.grad(phi)) * dx
+
+
+def compression_stiffened(d, phi, stiffness, dx):
+    J = ufl.det(deformation_gradient(d))
+    return stiffness / J * ufl.inner(ufl.grad(d), ufl.grad(phi)) * dx
 
 
 def winslow(d, phi, stiffness, dx):

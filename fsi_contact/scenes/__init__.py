@@ -15,10 +15,12 @@ from __future__ import annotations
 
 from .base import Physics
 from .hertz import Hertz
+from .squeeze_film import SqueezeFilm
 from .turek_hron import TurekHronCFD, TurekHronCSM, TurekHronFSI
 from .two_leaflets import LeafletsOnly, TwoLeaflets
 
 SCENES = {scene.name: scene for scene in (TwoLeaflets, LeafletsOnly, TurekHronCFD,
-                                          TurekHronCSM, TurekHronFSI, Hertz)}
+                                          TurekHronCSM, TurekHronFSI, Hertz,
+                                          SqueezeFilm)}
 
 __all__ = ["Physics", "SCENES"]

@@ -27,6 +27,7 @@ from ..io.tables import read_table
 from .periodic import fundamental, periodic_stats
 from .references import TUREK_HRON
 from .runs import (
+    CONFIGS,
     Record,
     Scene,
     adaptive,
@@ -177,6 +178,39 @@ def fsi3_window_qois(run: Path) -> dict[str, float]:
     return out
 
 
+# the squeeze film: output times (every 0.1 s) where the gap is about 0.2, 0.1, 0.05, 0.02
+# and 0.01 of the radius (the path is prescribed, so the gap there is exact)
+SQUEEZE_TIMES = (0.5, 1.5, 2.0, 2.3, 2.42)
+
+
+def squeeze_times_and_gaps(cfg) -> list[tuple[float, float]]:
+    from ..scenes.squeeze_film import gap
+    return [(t, gap(cfg, t) / cfg.geometry.radius) for t in SQUEEZE_TIMES]
+
+
+def squeeze_qois(run: Path) -> dict[str, float]:
+    """The force on the cylinder at the output times where the gap is about 0.2, 0.1,
+    0.05, 0.02 and 0.0105 a (named by the gap)."""
+    q = read_table(run / "quantities.csv")
+    return {f"force_N_per_m@gap={gap:.4g}a": at_time(q, "fluid_force_N_per_m", t)
+            for t, gap in squeeze_times_and_gaps(_squeeze_config())}
+
+
+def _squeeze_config():
+    from .. import config
+    return config.load(CONFIGS / "squeeze_film.yaml")
+
+
+def _squeeze_exact() -> dict[str, float]:
+    """The exact Stokes force (unbounded fluid) at those gaps, under the same names."""
+    from ..scenes.squeeze_film import stokes_force
+    cfg = _squeeze_config()
+    a, mu = cfg.geometry.radius, cfg.materials.fluid.viscosity
+    speed = cfg.boundary.approach_speed
+    return {f"force_N_per_m@gap={g:.4g}a": stokes_force(mu, speed(t), a, g * a)
+            for t, g in squeeze_times_and_gaps(cfg)}
+
+
 FSI3_WINDOW = (5.0, 6.0)
 SEED_BDF2_DTS = (0.2, 0.1, 0.0625, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)
 FSI1_BDF2_DTS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)     # 0.1 s still reaches 1 %
@@ -237,12 +271,22 @@ def scenes(quick: bool = False) -> dict[str, Scene]:
              "output.tables=false", *series),
             fsi3_window_qois,
             tuple([fixed("bdf2", dt) for dt in (0.004, 0.003, 0.002)]
-                  + [alpha(dt, 0.5) for dt in (0.008, 0.005, 0.004, 0.002)]
+                  + [alpha(dt, 0.5) for dt in (0.008, 0.006, 0.005, 0.004, 0.002)]
                   + [alpha(dt, 0.9) for dt in (0.006, 0.005)]),
             alpha(5e-4, 0.5, "reference"), (),
             note="Turek-Hron FSI3 at level 0 (the shipped config: frozen-mesh Jacobian), "
                  "its periodic window [5, 6] s; time error only, against "
                  "generalized-alpha (rho_inf 0.5) at dt = 0.5 ms on the same mesh."),
+        "squeeze_film": Scene(
+            "squeeze_film", "squeeze_film.yaml", ("output.fields=false",), squeeze_qois,
+            tuple(fixed("bdf2", dt) for dt in (0.02, 0.01, 0.005)),
+            fixed("bdf2", 0.0025, "reference"),
+            tuple(level(n, fixed("bdf2", 0.01)) for n in range(3)),
+            published=_squeeze_exact(),
+            note="A rigid cylinder driven towards a wall through a viscous fluid, the gap "
+                 "from 0.25 a to 0.0105 a (configs/squeeze_film.yaml); the force where the "
+                 "gap is 0.2 to 0.01 a; reference in time: BDF2 at dt = 2.5 ms; 'published': "
+                 "the exact Stokes force in an unbounded fluid (Jeffrey and Onishi 1981)."),
         "seed_undamped": Scene(
             "seed_undamped", "seed_new.yaml",
             ("time.end=3", "output.interval=3", "output.tables=false", *series),

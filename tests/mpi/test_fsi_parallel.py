@@ -26,6 +26,8 @@ from ..conftest import CONFIGS
                          "time.end=0.03", "output.interval=0.03", "output.series=true",
                          "boundary.inflow_mean_velocity.ramp_time=0.1",
                          "solver.rtol=1e-8", "solver.jacobian=frozen_mesh"]),
+    # a prescribed rigid motion through the fluid, the compression-stiffened mesh motion
+    ("squeeze_film", ["time.end=0.1", "output.interval=0.05", "output.series=true"]),
 ])
 def test_two_ranks_give_the_serial_quantities(case, overrides):
     cfg = config.load(CONFIGS / f"{case}.yaml", overrides)
