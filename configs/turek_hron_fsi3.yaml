@@ -12,11 +12,11 @@ materials:
 boundary:
   inflow_mean_velocity: {kind: smooth_ramp, offset: 0.0, amplitude: 2.0, ramp_time: 2.0}
 contact: {method: none}
-# generalized-alpha at 4 ms: over [5, 6] s within 0.8 % (amplitudes) and 0.13 % (frequencies)
-# of a 0.5 ms run, as BDF2 at 2 ms is (0.65 %, 0.12 %), with half the steps; BDF2 at 4 ms is
-# 1.8 % off (docs/work-precision.md#fsi3-window-time-error-only). The time error is a
-# fraction of the space error left at level 0 (0.8-3.0 % against 2010; docs/verification.md)
-time: {scheme: generalized_alpha, rho_inf: 0.5, end: 10.0, dt: 0.004}
+# generalized-alpha at 5 ms: over [5, 6] s within 0.63 % (amplitudes) and 0.22 % (frequencies)
+# of a 0.5 ms run, as BDF2 at 2 ms is (0.65 %, 0.12 %), with 40 % of the steps; BDF2 at 4 ms
+# is 1.8 % off (docs/work-precision.md#fsi3-window-time-error-only). The time error is a
+# fraction of the space error left at level 0 (0.9-3.3 % against 2010; docs/verification.md)
+time: {scheme: generalized_alpha, rho_inf: 0.5, end: 10.0, dt: 0.005}
 numerics:
   stabilisation: {kind: supg}   # consistent; CFD1 with SUPG: drag 0.13 %, lift 0.01 % (coarse)
   # stiffening 1 folds the fluid cells at the flag's tip corner at t = 3.93 s (u_y(A) 45 mm in

@@ -461,15 +461,20 @@ class Problem:
                 if self.contact is not None:
                     self.contact.set_previous(self.previous)
 
-    def at_new_time(self, state: np.ndarray) -> None:
+    def at_new_time(self, state: np.ndarray, rate: np.ndarray | None = None) -> None:
         """After an accepted step, `state` (the stepper's at the new time): everything
         evaluated from here on (energy, reactions, outputs) is of it, at the new time
         (generalized-alpha's residual state and load time are between the old and the
-        new, its pressure the one at the residual's time)."""
+        new, its pressure the one at the residual's time, its rates those at
+        t_{n+alpha_m}: `rate`, the stepper's y'_{n+1}, replaces them, so that the fluid's
+        inertia and the mesh velocity in the reactions are those at t_{n+1} too)."""
         if self.weight is not None:
             self.w.x.array[:] = state
             self.weight.value = 1.0
             self.set_time(self.t)
+            if rate is not None:                    # d/dt = 0 * y + rate
+                self.alpha0.value = 0.0
+                self.past.x.array[:] = rate
 
     @property
     def alpha0_value(self) -> float:

@@ -198,7 +198,7 @@ class Simulation:
                              seconds_error)
                 continue
             run.t, self._last_failure = trial.t, None
-            pb.at_new_time(stepper.at_new_time(pb.w.x.array))   # what follows: of t_{n+1}
+            pb.at_new_time(stepper.at_new_time(pb.w.x.array), stepper.rate_at_new_time())
             self.energy_row = self.energy.after_step(trial.h)
             if self.energy_row and (note := self.inflow_watch.update(
                     trial.t, trial.h, self.energy_row["pressure_work_W_per_m"],

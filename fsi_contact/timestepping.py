@@ -418,6 +418,10 @@ class Stepper:
         """The accepted state as a state at the new time (BDF: it is one)."""
         return y
 
+    def rate_at_new_time(self) -> np.ndarray | None:
+        """The rates at the new time when the residual's are not (BDF: they are)."""
+        return None
+
     def restart(self, h: float) -> None:
         """The equations changed under the state (the mesh motion's fallback): one BDF1 step
         h from the newest state alone, accepted without an error test (its change is the new
@@ -530,9 +534,9 @@ class GeneralizedAlpha(Stepper):
         self.rate_before: np.ndarray | None = None                # y'_{n-1}
         self.h_before: float | None = None
         self.projecting = True
-        # the algebraic entries solved in the last two steps and where they belong (the
-        # residual's time: the pressure that balances it is the pressure there)
-        self.solved: list[tuple[float, np.ndarray]] = []
+        # the algebraic entries (the pressure) at t_{n+1}: the solved ones are at the
+        # residual's time, alpha_f of the way (at_new_time)
+        self.algebraic_new: np.ndarray | None = None
 
     def trial(self) -> Trial:
         h = self._landed(self.h)
@@ -605,20 +609,36 @@ class GeneralizedAlpha(Stepper):
         return Verdict(True, err, name, orders=errors)
 
     def _solved(self, trial: Trial, y: np.ndarray) -> None:
-        if self.algebraic is not None:
-            at = trial.t if trial.t_eval is None else trial.t_eval
-            self.solved = [*self.solved[-1:], (at, np.array(y[self.algebraic], copy=True))]
+        """The pressure at the new time from the one solved: the residual at t_{n+alpha_f}
+        balances the fields there, y_n + alpha_f (y_{n+1} - y_n), so the pressure solved
+        is read the same way, p_{n+alpha_f} = p_n + alpha_f (p_{n+1} - p_n): second order
+        (read as p_{n+1} itself: first order, tests/test_time_convergence).
+        p_{n+1} = p_n + (p_{n+alpha_f} - p_n) / alpha_f; an error in p_n is carried on
+        times -(1 - alpha_f) / alpha_f = -rho_inf a step (none at 0, undamped at 1). A
+        BDF1 step (the start, a restart) solves at the new time itself."""
+        if self.algebraic is None:
+            return
+        solved = np.array(y[self.algebraic], copy=True)
+        if trial.t_eval is None or self.algebraic_new is None:
+            self.algebraic_new = solved
+        else:
+            before = self.algebraic_new
+            self.algebraic_new = before + (solved - before) / trial.weight
+
+    def rate_at_new_time(self) -> np.ndarray:
+        """y'_{n+1}, for what is evaluated at the new time (the residual's rates are at
+        t_{n+alpha_m})."""
+        return self.rate
 
     def at_new_time(self, y: np.ndarray) -> np.ndarray:
-        """The accepted state with its algebraic entries (the pressure) taken from the
-        residual's time t_{n+alpha_f} to the new time, linearly from the last two solved:
-        the pressure is a constraint's multiplier, second order where the residual is
-        taken, first order read as the pressure at t_{n+1} (tests/test_time_convergence)."""
-        if self.algebraic is None or len(self.solved) < 2 or self.solved[-1][0] == self.t:
+        """The accepted state with its algebraic entries (the pressure) at the new time
+        (_solved). Measured on Turek-Hron FSI3 at dt 5 ms, the drag's amplitude against a
+        0.5 ms run: 1.2 % off with the solved pressure taken to t_{n+1} along the line
+        through the last two, 0.6 % with a parabola through three, 0.01 % read this way."""
+        if self.algebraic is None or self.algebraic_new is None:
             return y
-        (t0, p0), (t1, p1) = self.solved
         out = np.array(y, copy=True)
-        out[self.algebraic] = p1 + (self.t - t1) / (t1 - t0) * (p1 - p0)
+        out[self.algebraic] = self.algebraic_new
         return out
 
     def _propose(self, trial: Trial, err: float, errors: dict[int, float], first: bool) -> None:
@@ -651,18 +671,18 @@ class GeneralizedAlpha(Stepper):
 
     def state(self) -> dict:
         """Stepper.state() with, after the history's states, the rates y'_n, y'_{n-1} and
-        the last solved algebraic entries (as whole states, zero elsewhere)."""
+        the algebraic entries at t_n (as a whole state, zero elsewhere)."""
         out = super().state()
         rates = [self.rate] + ([self.rate_before] if self.rate_before is not None else [])
         solved = []
-        for _, values in self.solved:
+        if self.algebraic is not None and self.algebraic_new is not None:
             full = np.zeros_like(self.rate)
-            full[self.algebraic] = values
+            full[self.algebraic] = self.algebraic_new
             solved.append(full)
         out["states"] = np.array([*self.history.states, *rates, *solved], dtype=float)
         out["n_rates"] = len(rates) + len(solved)        # what follows the history
         out["n_solved"] = len(solved)
-        out["solved_times"] = np.array([t for t, _ in self.solved], dtype=float)
+        out["solved_times"] = np.array([self.t] * len(solved), dtype=float)
         out["h_before"] = math.nan if self.h_before is None else float(self.h_before)
         return out
 
@@ -676,9 +696,14 @@ class GeneralizedAlpha(Stepper):
         self.rate_before = np.array(rates[1], dtype=float, copy=True) if len(rates) > 1 \
             else None
         times = np.atleast_1d(np.asarray(state["solved_times"], dtype=float))
-        self.solved = [(float(t), np.array(v, dtype=float)[self.algebraic])
-                       for t, v in zip(times, solved, strict=True)] \
-            if self.algebraic is not None else []
+        self.algebraic_new = None
+        if self.algebraic is not None and solved:
+            values = [np.array(v, dtype=float)[self.algebraic] for v in solved]
+            if len(values) == 1:
+                self.algebraic_new = values[0]
+            else:    # an older checkpoint: the last two solved, to t_n along their line
+                (t0, t1), (p0, p1) = times[-2:], values[-2:]
+                self.algebraic_new = p1 + (self.t - t1) / (t1 - t0) * (p1 - p0)
         h_before = float(state["h_before"])
         self.h_before = None if math.isnan(h_before) else h_before
 

@@ -163,3 +163,39 @@ def test_algebraic_entries_carry_no_rate():
     assert st.rate[1] == 0.0 and st.history.states[0][1] == 0.0
     tr = st.trial()
     assert tr.weight == pytest.approx(2 / 3) and tr.t_eval == pytest.approx(1e-8 + tr.h / 1.5)
+
+
+
+def test_the_pressure_is_read_at_the_new_time_as_the_fields_are():
+    """The multiplier solved at t_{n+alpha_f} balances fields interpolated alpha_f of the
+    way, and is read the same way: a pressure that is exactly that interpolant of p(t) is
+    read back as p(t_{n+1}) at every step (to round-off), after the start (a BDF1 step,
+    solved at the new time). Read along a line through the last two solved (the former
+    reading) it is 3.7e-5 off here at dt 0.02."""
+    dt, rho = 0.02, 0.5
+    st = GeneralizedAlpha(fixed(dt, rho), 0.0, np.zeros(2), [1.0], wrms(1e-3, 1e-6),
+                          algebraic=np.array([1]))
+    p = np.sin
+    worst = 0.0
+    while st.t < 1.0 - 1e-12:
+        t_n, tr = st.t, st.trial()
+        solved = p(tr.t) if tr.t_eval is None else \
+            p(t_n) + tr.weight * (p(tr.t) - p(t_n))
+        y = np.array([0.0, solved])
+        st.judge(tr, y)
+        worst = max(worst, abs(st.at_new_time(y)[1] - p(st.t)))
+    assert worst < 1e-13, worst
+
+
+def test_an_error_in_the_pressure_read_fades_by_rho_inf_a_step():
+    """A pressure off by e at t_n is off by -rho_inf e at t_{n+1} (the reading's own
+    amplification): gone at rho_inf 0, halved each step at 0.5."""
+    for rho in (0.0, 0.5):
+        st = GeneralizedAlpha(fixed(0.01, rho), 0.0, np.zeros(2), [1.0], wrms(1e-3, 1e-6),
+                              algebraic=np.array([1]))
+        st.judge(st.trial(), np.array([0.0, 1.0]))        # the start: p = 1 (e = 1)
+        errors = []
+        for _ in range(4):
+            st.judge(st.trial(), np.array([0.0, 0.0]))    # the true pressure: 0
+            errors.append(float(st.at_new_time(np.zeros(2))[1]))
+        assert errors == pytest.approx([(-rho) ** k for k in range(1, 5)], abs=1e-15), rho

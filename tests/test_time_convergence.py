@@ -45,7 +45,7 @@ def test_bdf2_converges_at_second_order_in_dt_on_the_coupled_ale_system():
 def test_generalized_alpha_converges_at_second_order_on_the_coupled_ale_system(rho):
     """The whole monolithic system in one generalized-alpha step: fluid, structure and the
     fluid mesh at t_{n+alpha_f}, their rates at t_{n+alpha_m}, the pressure a multiplier
-    there, taken to t_{n+1} for the outputs (read as the pressure at t_{n+1} itself, the
+    there, read at t_{n+1} as the fields are (read as the pressure at t_{n+1} itself, the
     force on a leaflet converges at order 0.93). Measured 1.67-2.20. rho_inf = 1 lets the
     leaflets' unresolved high modes ring undamped at these steps: its values agree to 1e-4
     (BDF2's to 2 %) but not in an asymptotic order."""
