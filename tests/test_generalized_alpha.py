@@ -165,7 +165,6 @@ def test_algebraic_entries_carry_no_rate():
     assert tr.weight == pytest.approx(2 / 3) and tr.t_eval == pytest.approx(1e-8 + tr.h / 1.5)
 
 
-
 def test_the_pressure_is_read_at_the_new_time_as_the_fields_are():
     """The multiplier solved at t_{n+alpha_f} balances fields interpolated alpha_f of the
     way, and is read the same way: a pressure that is exactly that interpolant of p(t) is
