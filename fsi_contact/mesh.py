@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -65,12 +68,36 @@ class MeshCounts:
         return "\n".join(lines)
 
 
+@contextmanager
+def _interrupt_handler_kept():
+    """gmsh's Python module sets SIGINT to SIG_DFL when it is imported, and each
+    gmsh.finalize() puts back the handler it found then: a Ctrl-C while the mesh is built
+    would kill the run instead of reaching its stop handler (an --overwrite's old run then
+    left hidden), and a later run in the same process would get a stale handler. Ours is
+    kept (set again after the import and after finalize)."""
+    main = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGINT) if main else None
+
+    def again():
+        if main and handler is not None:
+            signal.signal(signal.SIGINT, handler)
+    try:
+        yield again
+    finally:
+        again()
+
+
 def build_mesh(cfg, comm=MPI.COMM_WORLD, msh_file: str | Path | None = None,
                check: bool = True, owner=None) -> SceneMesh:
     """Build the case's scene with gmsh on rank 0, distribute it, and check its tags.
     owner(centroids (n, 2)) -> rank of each cell: a chosen partition (tests)."""
-    import gmsh
+    with _interrupt_handler_kept() as keep:
+        import gmsh
+        keep()
+        return _build_mesh(gmsh, cfg, comm, msh_file, check, owner)
 
+
+def _build_mesh(gmsh, cfg, comm, msh_file, check, owner) -> SceneMesh:
     scene = SCENES[cfg.scene]
     error = None
     if comm.rank == 0:

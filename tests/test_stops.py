@@ -411,3 +411,35 @@ def test_overwrite_never_deletes_what_a_run_did_not_write(cli_env, tmp_path):
                        capture_output=True, text=True, env=cli_env, cwd=tmp_path)
     assert r.returncode == 2 and "holds the case being run" in r.stderr, r.stderr
     assert (run / "config.yaml").is_file()
+
+
+def test_building_the_mesh_keeps_the_interrupt_handler():
+    """gmsh's module sets SIGINT to SIG_DFL on import and gmsh.finalize() puts back the
+    handler of that moment: without care a Ctrl-C while the mesh is built kills the run
+    (exit -2: test_overwrite_keeps_the_old_run_until_the_new_one_has_started then found the
+    old run left hidden) and a later run in the process gets a stale handler. In a fresh
+    process (gmsh not yet imported): the handler set before is the one during the build
+    and after it, for a first and a second mesh."""
+    script = """
+import signal
+from fsi_contact import config, mesh, scenes
+from fsi_contact.scenes import hertz
+seen = []
+def mine(signum, frame):
+    pass
+build = scenes.SCENES["hertz"].build
+def spying(cfg, model):
+    seen.append(signal.getsignal(signal.SIGINT) is mine)
+    build(cfg, model)
+scenes.SCENES["hertz"].build = spying
+signal.signal(signal.SIGINT, mine)
+cfg = config.load(raw={"scene": "hertz"})
+for _ in range(2):
+    mesh.build_mesh(cfg)
+    seen.append(signal.getsignal(signal.SIGINT) is mine)
+print(seen)
+"""
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                       cwd=Path(__file__).resolve().parents[1])
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[True, True, True, True]", r.stdout
