@@ -11,7 +11,7 @@ from mpi4py import MPI
 
 from fsi_contact import config
 from fsi_contact.config_fields import TimeFunction
-from fsi_contact.errors import GeometryError
+from fsi_contact.errors import ConfigError, GeometryError
 from fsi_contact.io.tables import read_table
 from fsi_contact.scenes.squeeze_film import lubrication_force, stokes_force
 from fsi_contact.simulation import Simulation
@@ -72,6 +72,8 @@ def test_the_references_agree_where_lubrication_holds():
 def test_a_path_into_the_wall_is_refused_by_name():
     with pytest.raises(GeometryError, match="reach the wall before time.end"):
         config.load(CONFIGS / "squeeze_film.yaml", ["time.end=3"])
+    with pytest.raises(ConfigError, match="time.scheme: the squeeze film is a motion"):
+        config.load(CONFIGS / "squeeze_film.yaml", ["time.scheme=steady"])
 
 
 @pytest.mark.parametrize("kind", ["constant", "ramp", "smooth_ramp"])

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from ..conditions import Fixed, FluidForce, Formula, Scales, rigid_translation
 from ..config_fields import Fluid, TimeFunction, spec
-from ..errors import GeometryError
+from ..errors import ConfigError, GeometryError
 from .base import Physics
 from .gmsh_tools import add_physical_groups, midpoint, set_mesh_options
 
@@ -150,7 +150,7 @@ class SqueezeFilm:
                 f"time.end = {end:g} s (the gap left would be {left:g} m); shorten the run "
                 "or slow the approach")
         if cfg.time.scheme == "steady":
-            raise GeometryError("time.scheme: the squeeze film is a motion; steady has none")
+            raise ConfigError("time.scheme: the squeeze film is a motion; steady has none")
 
     build = staticmethod(build_gmsh)
 
