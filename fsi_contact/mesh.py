@@ -17,6 +17,21 @@ from .scenes import SCENES, Physics
 from .tags import CELL_TAGS, FACET_TAGS
 
 
+def _import_gmsh():
+    """gmsh's module sets SIGINT to SIG_DFL when it is imported: imported with this module,
+    before any run, and the handler put back (a Ctrl-C while it loaded inside a run's
+    set-up killed the run, leaving an --overwrite's old run hidden)."""
+    main = threading.current_thread() is threading.main_thread()
+    handler = signal.getsignal(signal.SIGINT) if main else None
+    import gmsh
+    if handler is not None:
+        signal.signal(signal.SIGINT, handler)
+    return gmsh
+
+
+gmsh = _import_gmsh()
+
+
 class MeshError(FsiContactError):
     exit_status = 2
 
@@ -70,34 +85,26 @@ class MeshCounts:
 
 @contextmanager
 def _interrupt_handler_kept():
-    """gmsh's Python module sets SIGINT to SIG_DFL when it is imported, and each
-    gmsh.finalize() puts back the handler it found then: a Ctrl-C while the mesh is built
-    would kill the run instead of reaching its stop handler (an --overwrite's old run then
-    left hidden), and a later run in the same process would get a stale handler. Ours is
-    kept (set again after the import and after finalize)."""
+    """Each gmsh.finalize() puts back the SIGINT handler of gmsh's import: the run's own
+    is set again after the build (a later run in the same process would get a stale one)."""
     main = threading.current_thread() is threading.main_thread()
     handler = signal.getsignal(signal.SIGINT) if main else None
-
-    def again():
-        if main and handler is not None:
-            signal.signal(signal.SIGINT, handler)
     try:
-        yield again
+        yield
     finally:
-        again()
+        if handler is not None:
+            signal.signal(signal.SIGINT, handler)
 
 
 def build_mesh(cfg, comm=MPI.COMM_WORLD, msh_file: str | Path | None = None,
                check: bool = True, owner=None) -> SceneMesh:
     """Build the case's scene with gmsh on rank 0, distribute it, and check its tags.
     owner(centroids (n, 2)) -> rank of each cell: a chosen partition (tests)."""
-    with _interrupt_handler_kept() as keep:
-        import gmsh
-        keep()
-        return _build_mesh(gmsh, cfg, comm, msh_file, check, owner)
+    with _interrupt_handler_kept():
+        return _build_mesh(cfg, comm, msh_file, check, owner)
 
 
-def _build_mesh(gmsh, cfg, comm, msh_file, check, owner) -> SceneMesh:
+def _build_mesh(cfg, comm, msh_file, check, owner) -> SceneMesh:
     scene = SCENES[cfg.scene]
     error = None
     if comm.rank == 0:

@@ -413,33 +413,34 @@ def test_overwrite_never_deletes_what_a_run_did_not_write(cli_env, tmp_path):
     assert (run / "config.yaml").is_file()
 
 
-def test_building_the_mesh_keeps_the_interrupt_handler():
+def test_a_ctrl_c_while_the_mesh_is_built_reaches_the_run():
     """gmsh's module sets SIGINT to SIG_DFL on import and gmsh.finalize() puts back the
-    handler of that moment: without care a Ctrl-C while the mesh is built kills the run
-    (exit -2: test_overwrite_keeps_the_old_run_until_the_new_one_has_started then found the
-    old run left hidden) and a later run in the process gets a stale handler. In a fresh
-    process (gmsh not yet imported): the handler set before is the one during the build
-    and after it, for a first and a second mesh."""
+    handler of that moment: a Ctrl-C while gmsh loaded inside a run's set-up killed the run
+    (exit -2: test_overwrite_keeps_the_old_run_until_the_new_one_has_started found the old
+    run left hidden, in a fresh root). In a fresh process: the handler set before importing
+    the engine is still there after it (gmsh is imported with fsi_contact.mesh, before any
+    run), a SIGINT sent during a build reaches it, and it is still the handler after a
+    first and a second mesh."""
     script = """
-import signal
-from fsi_contact import config, mesh, scenes
-from fsi_contact.scenes import hertz
-seen = []
+import os, signal
+got, after = [], []
 def mine(signum, frame):
-    pass
-build = scenes.SCENES["hertz"].build
-def spying(cfg, model):
-    seen.append(signal.getsignal(signal.SIGINT) is mine)
-    build(cfg, model)
-scenes.SCENES["hertz"].build = spying
+    got.append(signum)
 signal.signal(signal.SIGINT, mine)
+from fsi_contact import config, mesh, scenes
+after.append(signal.getsignal(signal.SIGINT) is mine)
+build = scenes.SCENES["hertz"].build
+def interrupted(cfg, model):
+    os.kill(os.getpid(), signal.SIGINT)
+    build(cfg, model)
+scenes.SCENES["hertz"].build = interrupted
 cfg = config.load(raw={"scene": "hertz"})
 for _ in range(2):
     mesh.build_mesh(cfg)
-    seen.append(signal.getsignal(signal.SIGINT) is mine)
-print(seen)
+    after.append(signal.getsignal(signal.SIGINT) is mine)
+print(len(got), after)
 """
     r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                        cwd=Path(__file__).resolve().parents[1])
-    assert r.returncode == 0, r.stderr
-    assert r.stdout.strip().splitlines()[-1] == "[True, True, True, True]", r.stdout
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    assert r.stdout.strip().splitlines()[-1] == "2 [True, True, True]", r.stdout
